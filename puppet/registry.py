@@ -1,0 +1,119 @@
+"""Names → implementations, imported lazily.
+
+The core reaches ``drivers/`` and ``mocks/`` only through this table (plus the
+``puppet.<kind>`` entry-point groups that third-party packages add), so a
+missing vendor library never breaks ``import puppet``: it fails when, and only
+when, a config names the device that needs it.
+
+Kinds:
+
+* ``driver``   – device drivers: ``Driver`` classes (see :mod:`puppet.driver`).
+* ``output``   – sinks built from ``[[outputs]]`` config (servo output, streams, recorder).
+* ``section``  – validators for optional top-level config sections (``ik``, ``record``, …).
+* ``command``  – CLI command groups: a module with ``register(subparsers)``.
+* ``mockserver`` – mocks the daemon starts from ``[[mocks]]`` (see ``puppet.sink.MockServer``).
+* ``mock``     – standalone mocks for ``puppet mock NAME``: a ``main(argv) -> int``.
+* ``bench``    – benchmark suites for ``puppet bench``: a ``run(quick: bool) -> dict``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from importlib.metadata import entry_points
+from typing import Any
+
+from puppet.errors import RegistryError
+
+BUILTINS: dict[str, dict[str, str]] = {
+    "driver": {
+        "signal": "mocks.signal:SignalDriver",
+        "dynamixel": "drivers.dynamixel.driver:DynamixelDriver",
+        "hid": "drivers.hid.driver:HidDriver",
+        "can": "drivers.can.driver:CanDriver",
+        "serial": "drivers.serial_board.driver:SerialBoardDriver",
+    },
+    "output": {
+        "dynamixel": "drivers.dynamixel.output:DynamixelServoOutput",
+        "osc": "puppet.outputs.osc:OscOutput",
+        "recorder": "puppet.take.recorder:RecorderSink",
+    },
+    "section": {
+        "ik": "puppet.ik.config:parse_ik_section",
+        "record": "puppet.take.config:parse_record_section",
+        "view": "puppet.view.config:parse_view_section",
+    },
+    "command": {
+        "hid": "drivers.hid.cli",
+        "take": "puppet.take.cli",
+        "render": "puppet.view.cli",
+        "play": "puppet.take.play_cli",
+    },
+    "mockserver": {
+        "dynamixel": "mocks.dynamixel.server:DynamixelBusMock",
+        "can": "mocks.can.server:CanNodeMock",
+        "serial": "mocks.serial_board.server:SerialBoardMock",
+        "hid": "mocks.hid.server:HidReplayMock",
+    },
+    "mock": {
+        "dynamixel": "mocks.dynamixel.cli:main",
+        "can": "mocks.can.cli:main",
+        "serial": "mocks.serial_board.cli:main",
+        "hid": "mocks.hid.cli:main",
+    },
+    "bench": {
+        "core": "benchmarks.core:run",
+        "dynamixel": "benchmarks.dynamixel:run",
+        "hid": "benchmarks.hid:run",
+        "can": "benchmarks.can:run",
+        "ik": "benchmarks.ik:run",
+        "take": "benchmarks.take:run",
+        "view": "benchmarks.view:run",
+    },
+}
+
+
+def names(kind: str) -> list[str]:
+    """All names of one kind: built-ins plus entry points."""
+    found = dict(BUILTINS.get(kind, {}))
+    for ep in entry_points(group=f"puppet.{kind}"):
+        found.setdefault(ep.name, ep.value)
+    return sorted(found)
+
+
+def target(kind: str, name: str) -> str:
+    table = dict(BUILTINS.get(kind, {}))
+    for ep in entry_points(group=f"puppet.{kind}"):
+        table.setdefault(ep.name, ep.value)
+    if name not in table:
+        close = difflib.get_close_matches(name, table, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise RegistryError(f"no {kind} named {name!r} (known: {', '.join(sorted(table))}){hint}")
+    return table[name]
+
+
+def load(kind: str, name: str) -> Any:
+    """Import and return the object registered as ``kind``/``name``."""
+    spec = target(kind, name)
+    module_name, _, attr = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise RegistryError(
+            f"{kind} {name!r} needs module {module_name!r}, which failed to import: {exc}"
+        ) from exc
+    if not attr:
+        return module
+    try:
+        return getattr(module, attr)
+    except AttributeError as exc:
+        raise RegistryError(f"{kind} {name!r}: {module_name} has no {attr!r}") from exc
+
+
+def available(kind: str, name: str) -> bool:
+    """True when the name resolves and imports (used by ``puppet devices``)."""
+    try:
+        load(kind, name)
+    except RegistryError:
+        return False
+    return True
