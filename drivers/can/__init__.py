@@ -1,0 +1,1 @@
+"""CAN bus sensors through python-can: DBC, inline layouts and CANopen TPDOs."""
