@@ -1,0 +1,125 @@
+"""Quaternions, time warps and arc length against analytic cases."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from puppet.anim import arclength as al
+from puppet.anim import curves as c
+from puppet.anim import quat as q
+from puppet.anim import timewarp as tw
+
+
+def test_slerp_constant_angular_velocity() -> None:
+    a = q.from_axis_angle([0, 0, 1], 0.0)
+    b = q.from_axis_angle([0, 0, 1], 2.0)
+    u = np.linspace(0, 1, 11)
+    out = q.slerp(a, b, u)
+    assert np.allclose(q.angle_between(a, out), 2.0 * u)
+    assert np.allclose(np.linalg.norm(out, axis=-1), 1.0)
+
+
+def test_slerp_takes_short_way_for_flipped_key() -> None:
+    a = q.from_axis_angle([1, 0, 0], 0.1)
+    b = -q.from_axis_angle([1, 0, 0], 0.5)  # same orientation, other hemisphere
+    mid = q.slerp(a, b, 0.5)
+    assert np.isclose(q.angle_between(mid, q.from_axis_angle([1, 0, 0], 0.3)), 0.0, atol=1e-9)
+
+
+def test_hemisphere_continuity() -> None:
+    keys = np.array([q.from_axis_angle([0, 1, 0], a) for a in (0.0, 1.0, 2.0)])
+    keys[1] *= -1
+    fixed = q.hemisphere_continuous(keys)
+    assert np.all(np.sum(fixed[1:] * fixed[:-1], axis=1) > 0)
+
+
+def test_squad_interpolates_and_reduces_to_slerp_on_great_circle() -> None:
+    angles = np.array([0.0, 0.5, 1.0, 1.5])
+    keys = q.from_axis_angle(np.tile([0, 0, 1.0], (4, 1)), angles)
+    curve = q.QuatCurve([0.0, 1.0, 2.0, 3.0], keys, "squad")
+    assert np.allclose(curve([0.0, 1.0, 2.0, 3.0]), keys)
+    mid = curve(1.5)
+    assert np.isclose(q.angle_between(mid, q.from_axis_angle([0, 0, 1], 0.75)), 0.0, atol=1e-7)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=3, max_size=3), st.floats(-3, 3))
+def test_matrix_roundtrip(axis: list[float], angle: float) -> None:
+    if np.linalg.norm(axis) < 1e-3:
+        axis = [1.0, 0.0, 0.0]
+    qq = q.from_axis_angle(axis, angle)
+    back = q.from_matrix(q.to_matrix(qq))
+    assert np.isclose(q.angle_between(qq, back), 0.0, atol=1e-6)
+
+
+def test_ease_curves_hit_ends_with_flat_slopes() -> None:
+    for warp in (tw.smoothstep, tw.sine_ease, tw.ease_in_out(0.3, 0.2)):
+        assert np.allclose(warp([0.0, 1.0]), [0.0, 1.0])
+        eps = 1e-6
+        assert abs(float(warp(eps)) / eps) < 1e-3
+        assert abs((1 - float(warp(1 - eps))) / eps) < 1e-3
+        u = np.linspace(0, 1, 101)
+        assert np.all(np.diff(warp(u)) >= -1e-12)
+
+
+def test_trapezoid_ease_cruises_at_constant_speed() -> None:
+    warp = tw.ease_in_out(0.25, 0.25)
+    u = np.linspace(0.3, 0.7, 9)
+    speed = np.diff(warp(u)) / np.diff(u)
+    assert np.allclose(speed, 2 / 1.5)
+
+
+def test_custom_time_warp_is_monotone_and_interpolates() -> None:
+    warp = tw.TimeWarp([0.0, 1.0, 2.0, 3.0], [0.0, 0.1, 2.8, 3.0])
+    t = np.linspace(-1, 4, 501)
+    w = warp(t)
+    assert np.all(np.diff(w) >= -1e-12)
+    assert np.allclose(warp([0.0, 1.0, 2.0, 3.0]), [0.0, 0.1, 2.8, 3.0])
+    path = c.Linear([0.0, 3.0], [0.0, 30.0])
+    assert np.isclose(tw.Warped(path, warp)(2.0), 28.0)
+
+
+def test_arc_length_of_line_circle_and_helix() -> None:
+    line = c.Bezier([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [5.0, 5.0, 5.0]])
+    arc = al.ArcLength(line)
+    assert np.isclose(arc.total, 5.0 * np.sqrt(3.0))
+    circle = al.ArcLength(c.nurbs_circle_quarter(3.0))
+    assert np.isclose(circle.total, 3.0 * np.pi / 2, rtol=1e-9)
+    # Inversion: the point at distance s on the arc has angle s / r.
+    s = np.linspace(0, circle.total, 13)
+    pts = circle.point_at(s)
+    assert np.allclose(np.arctan2(pts[:, 1], pts[:, 0]), s / 3.0, atol=1e-8)
+    assert np.allclose(circle.length_at(circle.param_at(s)), s, atol=1e-8)
+
+
+def test_arc_length_of_catmull_rom_unit_speed_after_reparameterisation() -> None:
+    pts = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.0], [3.0, 2.5, 1.0], [4.0, 0.0, 0.5]])
+    cr = c.CatmullRom(pts, 0.5)
+    arc = al.ArcLength(cr, order=10, pieces_per_segment=8)
+    dense = cr(np.linspace(0, 3, 20001))
+    polyline = np.sum(np.linalg.norm(np.diff(dense, axis=0), axis=1))
+    assert np.isclose(arc.total, polyline, rtol=1e-6)
+    s = np.linspace(0, arc.total, 200)
+    p = arc.point_at(s)
+    steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    assert np.allclose(steps, s[1] - s[0], rtol=1e-3)
+
+
+def test_chord_table_close_to_exact() -> None:
+    cr = c.CatmullRom([[0.0, 0.0], [1.0, 2.0], [3.0, 2.5], [4.0, 0.0]], 0.5)
+    exact = al.ArcLength(cr)
+    table = al.ChordTable(cr, 512)
+    assert abs(table.total - exact.total) / exact.total < 1e-4
+    s = np.linspace(0, table.total, 50)
+    assert np.allclose(table.point_at(s), exact.point_at(s * exact.total / table.total), atol=1e-3)
+
+
+def test_speed_profile_and_path_motion() -> None:
+    speed = al.SpeedProfile([0.0, 1.0, 3.0], [0.0, 2.0, 2.0])
+    assert np.isclose(speed(1.0), 1.0) and np.isclose(speed(3.0), 5.0)
+    assert np.isclose(speed(0.5), 0.25)
+    path = c.Bezier([[0.0, 0.0], [10.0, 0.0]])
+    motion = al.PathMotion(path, speed)
+    assert np.allclose(motion([0.5, 2.0]), [[0.25, 0.0], [3.0, 0.0]])
