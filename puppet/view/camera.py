@@ -1,0 +1,259 @@
+"""Cameras: a level cinematic camera, mouse orbit/pan/zoom, paths, and the light's-eye view.
+
+Conventions: Y up, metres; matrices are row-major numpy acting on column
+vectors (``p' = M @ p``); upload them transposed to GL. A camera's orientation
+is ``Ry(yaw) · Rx(tilt) · Rz(roll)`` applied to the GL view direction −Z, so
+yaw 0 / tilt 0 looks down −Z (at a character that faces +Z), positive tilt
+looks up, and roll is 0 — level — unless asked for.
+
+The moves follow the cinematic vocabulary (lecture 24, "Terminology of Camera
+Motion"): dolly along the line of sight, track horizontally across it, crane
+vertically, tilt about the horizontal axis, pan about the vertical axis, zoom
+changes the field of view, focus sets the focal distance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from puppet.view.interp import Track
+
+UP = np.array([0.0, 1.0, 0.0])
+# Tilt stays short of straight up/down so the level frame never degenerates.
+TILT_LIMIT = math.radians(89.0)
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """The GL perspective projection (clip z in [-1, 1])."""
+    f = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def yaw_tilt_towards(direction: np.ndarray) -> tuple[float, float]:
+    """The level camera's (yaw, tilt) that looks along ``direction``."""
+    d = np.asarray(direction, dtype=float)
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return 0.0, 0.0
+    d = d / n
+    tilt = math.asin(max(-1.0, min(1.0, float(d[1]))))
+    yaw = math.atan2(-float(d[0]), -float(d[2]))
+    return yaw, tilt
+
+
+@dataclass
+class Camera:
+    """A physical camera: where it stands, where it points, its lens and focus."""
+
+    position: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.2, 3.5]))
+    yaw: float = 0.0  # radians about world Y
+    tilt: float = 0.0  # radians about the camera's horizontal axis
+    roll: float = 0.0  # radians about the line of sight; 0 = level
+    fov_y: float = 40.0  # degrees, vertical
+    focus_distance: float = 3.5  # metres
+    near: float = 0.05
+    far: float = 100.0
+
+    @classmethod
+    def looking_at(
+        cls, eye: np.ndarray, target: np.ndarray, fov_y: float = 40.0, roll: float = 0.0
+    ) -> Camera:
+        eye = np.asarray(eye, dtype=float)
+        target = np.asarray(target, dtype=float)
+        yaw, tilt = yaw_tilt_towards(target - eye)
+        dist = float(np.linalg.norm(target - eye))
+        return cls(eye.copy(), yaw, tilt, roll, fov_y, focus_distance=max(dist, 1e-3))
+
+    def copy(self) -> Camera:
+        return replace(self, position=self.position.copy())
+
+    # --- frame -----------------------------------------------------------------------
+    def rotation(self) -> np.ndarray:
+        """Camera-to-world rotation (columns: right, up, back)."""
+        return np.asarray(_rot_y(self.yaw) @ _rot_x(self.tilt) @ _rot_z(self.roll))
+
+    @property
+    def forward(self) -> np.ndarray:
+        return -self.rotation()[:, 2]
+
+    @property
+    def right(self) -> np.ndarray:
+        return self.rotation()[:, 0]
+
+    @property
+    def up(self) -> np.ndarray:
+        return self.rotation()[:, 1]
+
+    def view_matrix(self) -> np.ndarray:
+        r = self.rotation()
+        m = np.eye(4)
+        m[:3, :3] = r.T
+        m[:3, 3] = -r.T @ self.position
+        return m
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        return perspective(self.fov_y, aspect, self.near, self.far)
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        return np.asarray(self.projection_matrix(aspect) @ self.view_matrix())
+
+    def project(self, points: np.ndarray, width: int, height: int) -> np.ndarray:
+        """World points → pixel coordinates ``(x, y_from_top, ndc_depth)``; NaN behind the camera."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        h = np.concatenate([p, np.ones((len(p), 1))], axis=1)
+        clip = h @ self.view_projection(width / height).T
+        w = clip[:, 3:4]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndc = np.where(w > 1e-9, clip[:, :3] / w, np.nan)
+        x = (ndc[:, 0] + 1.0) * 0.5 * width
+        y = (1.0 - ndc[:, 1]) * 0.5 * height
+        return np.stack([x, y, ndc[:, 2]], axis=1)
+
+    # --- the cinematic moves -------------------------------------------------------------
+    def dolly(self, metres: float) -> None:
+        """Move along the line of sight (towards what it looks at); focus follows."""
+        self.position = self.position + self.forward * metres
+        self.focus_distance = max(1e-3, self.focus_distance - metres)
+
+    def track(self, metres: float) -> None:
+        """Move horizontally, perpendicular to the line of sight (positive = to the right)."""
+        right = np.array([math.cos(self.yaw), 0.0, -math.sin(self.yaw)])
+        self.position = self.position + right * metres
+
+    def crane(self, metres: float) -> None:
+        """Raise (or lower) the camera vertically."""
+        self.position = self.position + UP * metres
+
+    def tilt_by(self, radians: float) -> None:
+        """Rotate about the horizontal axis across the line of sight (positive = up)."""
+        self.tilt = max(-TILT_LIMIT, min(TILT_LIMIT, self.tilt + radians))
+
+    def pan(self, radians: float) -> None:
+        """Rotate about the vertical axis (positive = to the left)."""
+        self.yaw = self.yaw + radians
+
+    def zoom(self, fov_y: float) -> None:
+        """Change the lens's vertical field of view (degrees)."""
+        self.fov_y = max(1.0, min(150.0, fov_y))
+
+    def focus(self, metres: float) -> None:
+        self.focus_distance = max(1e-3, metres)
+
+    def level(self) -> None:
+        self.roll = 0.0
+
+
+@dataclass
+class OrbitCamera:
+    """The interactive camera: orbit a target, pan it, zoom by dollying in and out."""
+
+    target: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    distance: float = 3.5
+    yaw: float = 0.0
+    tilt: float = -0.15
+    fov_y: float = 40.0
+    min_distance: float = 0.2
+    max_distance: float = 50.0
+
+    def camera(self) -> Camera:
+        rot = _rot_y(self.yaw) @ _rot_x(self.tilt)
+        eye = self.target + rot[:, 2] * self.distance
+        return Camera(eye, self.yaw, self.tilt, 0.0, self.fov_y, self.distance)
+
+    def orbit(self, dx_px: float, dy_px: float, sensitivity: float = 0.005) -> None:
+        """Drag: yaw around the target, tilt over it."""
+        self.yaw -= dx_px * sensitivity
+        self.tilt = max(-TILT_LIMIT, min(TILT_LIMIT, self.tilt - dy_px * sensitivity))
+
+    def pan(self, dx_px: float, dy_px: float, viewport_height: int) -> None:
+        """Drag: move the target in the view plane so the grabbed point follows the mouse."""
+        cam = self.camera()
+        metres_per_px = (
+            2.0 * self.distance * math.tan(math.radians(self.fov_y) / 2) / viewport_height
+        )
+        self.target = self.target + (-cam.right * dx_px + cam.up * dy_px) * metres_per_px
+
+    def zoom(self, steps: float) -> None:
+        """Scroll: dolly towards the target (a dolly, not a lens zoom: perspective stays)."""
+        self.distance = max(self.min_distance, min(self.max_distance, self.distance * 0.9**steps))
+
+
+@dataclass
+class Light:
+    """A spotlight: position, aim and cone; its camera is the light's-eye view."""
+
+    position: np.ndarray = field(default_factory=lambda: np.array([2.0, 4.0, 3.0]))
+    target: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    cone_deg: float = 50.0
+
+    def eye_view(self) -> Camera:
+        return Camera.looking_at(self.position, self.target, fov_y=self.cone_deg)
+
+
+@dataclass
+class CameraPath:
+    """A camera on a motion path, oriented by a look-at path: level unless rolled.
+
+    Each track is keyed on its own times. ``focus`` absent means the focus is
+    pulled to the distance of the look-at point. ``cuts`` are times where the
+    shot changes instantly: no track interpolates across a cut. ``max_tilt``
+    (radians) bounds how far the camera may tilt to keep the look-at point.
+    ``constant_speed`` moves the camera along its path at constant speed
+    within each shot (arc-length reparameterisation of the motion path).
+    """
+
+    position: Track
+    look_at: Track
+    fov: Track | None = None
+    focus: Track | None = None
+    roll: Track | None = None
+    cuts: tuple[float, ...] = ()
+    max_tilt: float = TILT_LIMIT
+    constant_speed: bool = False
+
+    def camera(self, t: float) -> Camera:
+        eye = self._eye(t)
+        target = self.look_at.at(t, self.cuts)
+        yaw, tilt = yaw_tilt_towards(target - eye)
+        tilt = max(-self.max_tilt, min(self.max_tilt, tilt))
+        fov = float(self.fov.at(t, self.cuts)[0]) if self.fov else 40.0
+        roll = float(self.roll.at(t, self.cuts)[0]) if self.roll else 0.0
+        if self.focus is not None:
+            focus = float(self.focus.at(t, self.cuts)[0])
+        else:
+            focus = float(np.linalg.norm(target - eye))
+        return Camera(eye, yaw, tilt, roll, fov, max(focus, 1e-3))
+
+    def _eye(self, t: float) -> np.ndarray:
+        if not self.constant_speed:
+            return self.position.at(t, self.cuts)
+        return self.position.at_constant_speed(t, self.cuts)
+
+    @property
+    def duration(self) -> float:
+        ends = [self.position.times[-1], self.look_at.times[-1]]
+        return float(max(ends))
