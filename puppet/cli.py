@@ -1,0 +1,229 @@
+"""The ``puppet`` command line.
+
+Exit codes: 0 done, 2 bad usage or config, 1 runtime failure.
+Command groups of other packages (``hid``, ``take``, ``render``, ``play``) are
+found through the registry, so each lives beside the code it drives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+from puppet import __version__, registry
+from puppet.errors import ConfigError, PuppetError, RegistryError
+
+log = logging.getLogger("puppet")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="puppet",
+        description="Puppetry device bridge daemon: devices in, a moving character, servos and takes out.",
+    )
+    parser.add_argument("--version", action="version", version=f"puppet {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run the daemon (the built-in mock demo without CONFIG)")
+    p.add_argument("config", nargs="?", help="config file (default: the built-in demo)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--headless", action="store_true", help="never open the viewer")
+    p.add_argument("--view", action="store_true", help="open the viewer (needs a display)")
+    p.add_argument("--record", metavar="DIR", help="record a take into DIR")
+    p.add_argument("--rate", type=float, metavar="HZ", help="override the loop rate")
+    p.add_argument("--status", choices=["auto", "tty", "log", "off"], help="status display mode")
+    p.add_argument("--json", action="store_true", help="print the final stats as JSON")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("check", help="validate a config without running it (exit 0 / 2)")
+    p.add_argument("config", nargs="?")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("devices", help="configured devices, and what is detected on this machine")
+    p.add_argument("config", nargs="?")
+    p.set_defaults(func=cmd_devices)
+
+    p = sub.add_parser("bench", help="run benchmarks; --json prints one JSON object")
+    p.add_argument("names", nargs="*", metavar="NAME", help=f"suites ({', '.join(registry.names('bench'))})")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("mock", help="start a standalone wire-level mock device", add_help=False)
+    p.add_argument("name", nargs="?", help=f"one of {', '.join(registry.names('mock'))}")
+    p.add_argument("args", nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_mock)
+
+    for name in registry.names("command"):
+        try:
+            module = registry.load("command", name)
+        except RegistryError as exc:
+            log.debug("command group %s unavailable: %s", name, exc)
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"config error: {exc}", file=sys.stderr)
+        return 2
+    except (RegistryError, PuppetError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+
+
+# -- commands -----------------------------------------------------------------
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from puppet.config import load
+
+    cfg = load(args.config)
+    sk = cfg.skeleton()
+    print(f"{cfg.source}: ok — rig {cfg.rig.name!r} ({sk.n_joints} joints, {sk.n_dofs} dofs), "
+          f"{len(cfg.devices)} devices, {len(cfg.bindings)} bindings, {len(cfg.outputs)} outputs"
+          + (f", sections: {', '.join(sorted(cfg.sections))}" if cfg.sections else ""))
+    return 0
+
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    from puppet.config import load
+
+    cfg = load(args.config)
+    print(f"configured in {cfg.source}:")
+    for d in cfg.devices:
+        print(f"  {d.name:<14} driver={d.driver:<10} {'enabled' if d.enabled else 'disabled'}")
+    for m in cfg.mocks:
+        print(f"  {m.name:<14} mock={m.kind}")
+    print("detected on this machine:")
+    for name in registry.names("driver"):
+        try:
+            cls = registry.load("driver", name)
+        except RegistryError as exc:
+            print(f"  {name:<10} unavailable: {exc}")
+            continue
+        try:
+            found = cls.detect() if hasattr(cls, "detect") else []
+        except Exception as exc:  # detection is best effort
+            found = [f"detection failed: {exc}"]
+        print(f"  {name:<10} " + (", ".join(found) if found else "none"))
+    return 0
+
+
+def _display_available() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from puppet.config import load
+    from puppet.daemon import Daemon
+    from puppet.status import StatusDisplay
+
+    cfg = load(args.config)
+    daemon = Daemon(cfg, rate_hz=args.rate)
+    if args.record:
+        recorder_cls = registry.load("output", "recorder")
+        daemon.add_sink(recorder_cls.for_directory(args.record, cfg, daemon.clock))
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    want_view = args.view or (not args.headless and _display_available())
+    status = StatusDisplay(daemon, args.status or cfg.daemon.status, interval_s=cfg.daemon.log_interval_s)
+    daemon.start()
+    status.start()
+    try:
+        if want_view:
+            _run_viewer(daemon, stop, args.duration, required=args.view)
+        daemon.wait(args.duration, stop)
+    finally:
+        status.stop()
+        daemon.stop()
+    summary = daemon.summary()
+    if daemon.loop.error is not None:
+        print(f"error: loop failed: {daemon.loop.error!r}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        s = summary["loop"]
+        print(f"stopped: {s['ticks']} ticks at {s['achieved_hz']} Hz, lateness p99 "
+              f"{s['lateness_us_p99']} µs, {s['overruns']} overruns; devices: "
+              + ", ".join(f"{d['name']} {d['health']} ({d['samples']} samples)" for d in summary["devices"]))
+    return 0
+
+
+def _run_viewer(daemon: Any, stop: threading.Event, duration: float | None, required: bool) -> None:
+    """The viewer owns the main thread; the loop keeps running on its own."""
+    try:
+        from puppet.view.app import run_window
+    except ImportError as exc:
+        if required:
+            raise PuppetError(f"viewer unavailable: {exc}") from exc
+        log.warning("viewer unavailable (%s); running headless", exc)
+        return
+    if duration is not None:
+        threading.Timer(duration, stop.set).start()
+    try:
+        run_window(daemon.mailbox, daemon.sink_context(), stop)
+    except Exception as exc:
+        if required:
+            raise PuppetError(f"viewer failed: {exc}") from exc
+        log.warning("viewer failed (%s); running headless", exc)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    names = args.names or registry.names("bench")
+    result: dict[str, Any] = {}
+    for name in names:
+        try:
+            run = registry.load("bench", name)
+        except RegistryError as exc:
+            if args.names:
+                raise
+            log.info("bench %s unavailable: %s", name, exc)
+            continue
+        result.update(run(quick=args.quick))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            print(f"{k:<40} {v}")
+    return 0
+
+
+def cmd_mock(args: argparse.Namespace) -> int:
+    if not args.name or args.name in ("-h", "--help"):
+        print("usage: puppet mock NAME [ARGS…]\nmocks: " + ", ".join(registry.names("mock")))
+        return 0 if args.name else 2
+    main_fn = registry.load("mock", args.name)
+    return int(main_fn(list(args.args)))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

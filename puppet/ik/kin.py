@@ -1,0 +1,161 @@
+"""Float forward kinematics for the joints IK touches, with a per-solve cache.
+
+The full vectorised FK (``puppet.rig.fk``) runs once per tick after IK; inside
+the solvers only a few joints matter (a chain and its ancestors), so they are
+computed here in plain floats and cached until the dofs below them change.
+World transform of joint j: ``R_j = R_parent · R_dofs``, ``p_j = p_parent +
+R_parent · (offset_j + Σ translation dofs)``, as in :mod:`puppet.rig.skeleton`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from puppet.ik import rot
+from puppet.ik.rot import IDENTITY, ZERO, Mat, Vec
+from puppet.rig.skeleton import DofKind, Skeleton
+
+GENERAL = 3  # axis id of a hinge about a non-principal axis
+
+
+class Dof:
+    """One degree of freedom as the float solvers see it."""
+
+    __slots__ = ("axis", "axis_id", "index", "lower", "rotation", "upper")
+
+    def __init__(self, index: int, rotation: bool, axis: Vec, lower: float, upper: float) -> None:
+        self.index = index
+        self.rotation = rotation
+        self.axis = axis
+        principal = [i for i in range(3) if abs(axis[i]) == 1.0 and sum(map(abs, axis)) == 1.0]
+        # A principal axis pointing the negative way is a general axis.
+        self.axis_id = principal[0] if principal and axis[principal[0]] > 0 else GENERAL
+        self.lower = lower
+        self.upper = upper
+
+
+class RigKinematics:
+    """Per-joint float data of a skeleton and a cached world-transform lookup."""
+
+    def __init__(self, skeleton: Skeleton) -> None:
+        self.skeleton = skeleton
+        n = skeleton.n_joints
+        self.parent: list[int] = [int(p) for p in skeleton.parents]
+        self.offset: list[Vec] = [(float(o[0]), float(o[1]), float(o[2])) for o in skeleton.offsets]
+        self.dofs: list[tuple[Dof, ...]] = []
+        for j in range(n):
+            sl = skeleton.dof_slices[j]
+            dofs = []
+            for d in range(sl.start, sl.stop):
+                a = skeleton.dof_axis[d]
+                dofs.append(
+                    Dof(
+                        d,
+                        int(skeleton.dof_kind[d]) == int(DofKind.ROTATION),
+                        (float(a[0]), float(a[1]), float(a[2])),
+                        float(skeleton.lower[d]),
+                        float(skeleton.upper[d]),
+                    )
+                )
+            self.dofs.append(tuple(dofs))
+        self.subtree: list[frozenset[int]] = [frozenset() for _ in range(n)]
+        for j in reversed(range(n)):
+            below = {j}
+            for c in skeleton.children[j]:
+                below |= self.subtree[c]
+            self.subtree[j] = frozenset(below)
+        self._cache: dict[int, tuple[Mat, Vec]] = {}
+        self.q: list[float] = [float(v) for v in skeleton.rest_q]
+
+    def begin(self, q: list[float]) -> None:
+        """Start a solve on ``q`` (a list the solvers mutate); forget cached transforms."""
+        self.q = q
+        self._cache.clear()
+
+    def forget(self, joint: int) -> None:
+        """Drop cached transforms of ``joint`` and everything below it (its dofs changed)."""
+        cache = self._cache
+        for j in self.subtree[joint]:
+            cache.pop(j, None)
+
+    def base(self, joint: int) -> tuple[Mat, Vec]:
+        """World transform of the parent of ``joint`` (identity for a root)."""
+        p = self.parent[joint]
+        return self.world(p) if p >= 0 else (IDENTITY, ZERO)
+
+    def world(self, joint: int) -> tuple[Mat, Vec]:
+        hit = self._cache.get(joint)
+        if hit is not None:
+            return hit
+        r, p = self.base(joint)
+        out = self.compose(joint, r, p, self.q)
+        self._cache[joint] = out
+        return out
+
+    def compose(self, joint: int, r: Mat, p: Vec, q: Sequence[float]) -> tuple[Mat, Vec]:
+        """The joint's world transform given its parent's (``r``, ``p``) and ``q``."""
+        o = self.offset[joint]
+        ox, oy, oz = o
+        dofs = self.dofs[joint]
+        for d in dofs:
+            if not d.rotation:
+                v = q[d.index]
+                ox += d.axis[0] * v
+                oy += d.axis[1] * v
+                oz += d.axis[2] * v
+        p = (
+            p[0] + r[0] * ox + r[1] * oy + r[2] * oz,
+            p[1] + r[3] * ox + r[4] * oy + r[5] * oz,
+            p[2] + r[6] * ox + r[7] * oy + r[8] * oz,
+        )
+        for d in dofs:
+            if d.rotation:
+                if d.axis_id == GENERAL:
+                    r = rot.mul(r, rot.axis_angle(d.axis, q[d.index]))
+                else:
+                    r = rot.post_rotate(r, d.axis_id, q[d.index])
+        return r, p
+
+    def local_rotation(self, joint: int, q: Sequence[float]) -> Mat:
+        return self.compose(joint, IDENTITY, ZERO, q)[0]
+
+    def set_local_rotation(self, joint: int, r: Mat, q: list[float]) -> None:
+        """Write the rotation dofs of ``joint`` so its local rotation approximates ``r``.
+
+        Ball joints take the Euler angles nearest their current values; a hinge
+        takes the twist of ``r`` about its axis. Limits are always enforced.
+        """
+        rots = [d for d in self.dofs[joint] if d.rotation]
+        if not rots:
+            return
+        if len(rots) == 3 and all(d.axis_id != GENERAL for d in rots) and (
+            len({d.axis_id for d in rots}) == 3
+        ):
+            order = "".join("xyz"[d.axis_id] for d in rots)
+            angles = rot.euler_from_mat(r, order, tuple(q[d.index] for d in rots))
+            for d, a in zip(rots, angles):
+                q[d.index] = min(max(a, d.lower), d.upper)
+            return
+        if len(rots) == 1:
+            d = rots[0]
+            q[d.index] = min(max(hinge_angle(r, d.axis, q[d.index]), d.lower), d.upper)
+            return
+        # Unusual layouts: give each axis its twist in turn (approximate).
+        rest = r
+        for d in rots:
+            a = min(max(hinge_angle(rest, d.axis, q[d.index]), d.lower), d.upper)
+            q[d.index] = a
+            rest = rot.mul(rot.axis_angle(d.axis, -a), rest)
+
+
+def hinge_angle(r: Mat, axis: Vec, near: float) -> float:
+    """The angle about ``axis`` of the twist part of ``r`` (swing-twist split)."""
+    # Pick a vector perpendicular to the axis, see where r takes it, measure
+    # its turn about the axis in the axis' plane.
+    u = rot.any_perpendicular(axis)
+    v = rot.reject(rot.apply(r, u), axis)
+    if rot.norm(v) < 1e-9:
+        return near
+    angle = math.atan2(rot.dot(axis, rot.cross(u, v)), rot.dot(u, v))
+    return rot.wrap_near(angle, near)

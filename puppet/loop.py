@@ -1,0 +1,144 @@
+"""The fixed-rate loop: sleep, then spin for the last stretch, then tick.
+
+``time.sleep`` (clock_nanosleep since 3.11) wakes ~100 µs late at p50 on a VM;
+sleeping until ``spin_s`` before the deadline and busy-waiting the rest brings
+p99 lateness to tens of µs (REFERENCE.md). Missed deadlines are counted as
+overruns and the schedule skips ahead instead of bursting to catch up.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class RingStats:
+    """The last ``size`` values of a per-tick measure, for percentiles."""
+
+    def __init__(self, size: int = 16384) -> None:
+        self.buf = np.zeros(size)
+        self.n = 0
+
+    def add(self, value: float) -> None:
+        self.buf[self.n % len(self.buf)] = value
+        self.n += 1
+
+    def values(self) -> np.ndarray:
+        return self.buf[: min(self.n, len(self.buf))]
+
+    def percentile(self, p: float) -> float:
+        v = self.values()
+        return float(np.percentile(v, p)) if len(v) else 0.0
+
+    def max(self) -> float:
+        v = self.values()
+        return float(v.max()) if len(v) else 0.0
+
+
+@dataclass
+class LoopStats:
+    """Achieved rate, lateness percentiles, overruns and time per stage (µs)."""
+
+    rate_hz: float
+    ticks: int = 0
+    overruns: int = 0
+    started: float = 0.0
+    lateness: RingStats = field(default_factory=RingStats)
+    work: RingStats = field(default_factory=RingStats)
+    stages: dict[str, RingStats] = field(default_factory=dict)
+    last_tick: float = 0.0
+
+    def stage(self, name: str, seconds: float) -> None:
+        ring = self.stages.get(name)
+        if ring is None:
+            ring = self.stages[name] = RingStats()
+        ring.add(seconds)
+
+    def achieved_hz(self) -> float:
+        span = self.last_tick - self.started
+        return (self.ticks - 1) / span if self.ticks > 1 and span > 0 else 0.0
+
+    def summary(self) -> dict[str, float]:
+        out = {
+            "rate_hz": self.rate_hz,
+            "achieved_hz": round(self.achieved_hz(), 2),
+            "ticks": self.ticks,
+            "overruns": self.overruns,
+            "lateness_us_p50": round(self.lateness.percentile(50) * 1e6, 1),
+            "lateness_us_p99": round(self.lateness.percentile(99) * 1e6, 1),
+            "lateness_us_max": round(self.lateness.max() * 1e6, 1),
+            "tick_us_p50": round(self.work.percentile(50) * 1e6, 1),
+            "tick_us_p99": round(self.work.percentile(99) * 1e6, 1),
+        }
+        for name, ring in self.stages.items():
+            out[f"{name}_us_p50"] = round(ring.percentile(50) * 1e6, 1)
+        return out
+
+
+class FixedRateLoop:
+    """Calls ``tick(now)`` at ``rate_hz`` on its own thread until stopped."""
+
+    def __init__(
+        self,
+        tick: Callable[[float], None],
+        rate_hz: float,
+        *,
+        spin_s: float = 0.0002,
+        name: str = "loop",
+    ) -> None:
+        self.tick = tick
+        self.period = 1.0 / rate_hz
+        self.spin_s = spin_s
+        self.stats = LoopStats(rate_hz)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def join(self, timeout: float | None = None) -> None:
+        self._thread.join(timeout)
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        clock = time.perf_counter
+        stats = self.stats
+        period, spin = self.period, self.spin_s
+        deadline = clock()
+        stats.started = deadline
+        try:
+            while not self._stop.is_set():
+                now = clock()
+                remaining = deadline - now
+                if remaining > spin:
+                    time.sleep(remaining - spin)
+                while clock() < deadline:
+                    pass
+                start = clock()
+                stats.lateness.add(start - deadline)
+                self.tick(start)
+                end = clock()
+                stats.work.add(end - start)
+                stats.ticks += 1
+                stats.last_tick = start
+                deadline += period
+                if end > deadline:
+                    stats.overruns += 1
+                    missed = int((end - deadline) / period) + 1
+                    deadline += missed * period
+        except BaseException as exc:  # surfaced by the daemon as a runtime failure
+            self.error = exc
+            raise

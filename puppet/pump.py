@@ -1,0 +1,164 @@
+"""The pump: one reader thread per device, bounded reads, reconnect, health.
+
+Like python-can's ``Notifier`` but with the lifecycle a live show needs: a
+device that fails is closed, marked ``offline`` (or ``fault``), and reopened
+with exponential back-off; an open device that goes quiet is ``stale``. No
+device failure ever reaches the loop or stops the daemon.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Sequence
+
+from puppet.clock import Clock
+from puppet.driver import Driver
+from puppet.errors import DeviceFault
+from puppet.types import ChannelSpec, DeviceStatus, Health, Sample
+
+log = logging.getLogger("puppet.pump")
+
+SampleCallback = Callable[[str, Sequence[Sample]], None]
+
+
+class DevicePump:
+    def __init__(
+        self,
+        driver: Driver,
+        clock: Clock,
+        *,
+        driver_kind: str = "",
+        stale_after_s: float = 0.5,
+        read_timeout_s: float = 0.05,
+        backoff_initial_s: float = 0.05,
+        backoff_max_s: float = 5.0,
+        on_samples: SampleCallback | None = None,
+        on_channels: Callable[[Sequence[ChannelSpec]], None] | None = None,
+    ) -> None:
+        self.driver = driver
+        self.name = driver.name
+        self.kind = driver_kind or type(driver).__name__
+        self.clock = clock
+        self.stale_after_s = stale_after_s
+        self.read_timeout_s = read_timeout_s
+        self.backoff_initial_s = backoff_initial_s
+        self.backoff_max_s = backoff_max_s
+        self.on_samples = on_samples
+        self.on_channels = on_channels
+        self.samples = 0
+        self.errors = 0
+        self.reconnects = 0
+        self._health = Health.OFFLINE
+        self._since = clock.now()
+        self._detail = "not opened yet"
+        self._last_sample = -1.0
+        self._rate = 0.0
+        self._rate_mark = (clock.now(), 0)
+        self._known_channels = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"pump:{self.name}", daemon=True)
+
+    # -- public -------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def status(self) -> DeviceStatus:
+        now = self.clock.now()
+        t0, n0 = self._rate_mark
+        if now - t0 >= 1.0:
+            self._rate = (self.samples - n0) / (now - t0)
+            self._rate_mark = (now, self.samples)
+        if self._health is Health.OK and now - self._last_sample > self.stale_after_s:
+            self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
+        return DeviceStatus(self.name, self.kind, self._health, self._since, self._detail,
+                            self.samples, self.errors, self.reconnects, self._rate)
+
+    # -- reader thread --------------------------------------------------------
+
+    def _set(self, health: Health, detail: str) -> None:
+        if health is not self._health:
+            log.info("device %s: %s → %s (%s)", self.name, self._health.value, health.value, detail)
+            self._health = health
+            self._since = self.clock.now()
+        self._detail = detail
+
+    def _run(self) -> None:
+        backoff = self.backoff_initial_s
+        first = True
+        while not self._stop.is_set():
+            if not first:
+                self.reconnects += 1
+            first = False
+            try:
+                self.driver.open()
+            except Exception as exc:  # any failure to open: offline, retry
+                self.errors += 1
+                self._set(Health.FAULT if isinstance(exc, DeviceFault) else Health.OFFLINE,
+                          f"open failed: {exc}")
+                self._safe_close()
+                if self._stop.wait(backoff):
+                    break
+                backoff = min(backoff * 2, self.backoff_max_s)
+                continue
+            self._set(Health.STALE, "open, waiting for data")
+            self._publish_channels()
+            got_data = self._read_until_failure()
+            self._safe_close()
+            if got_data:
+                backoff = self.backoff_initial_s
+            if self._stop.wait(backoff):
+                break
+            backoff = min(backoff * 2, self.backoff_max_s)
+        self._safe_close()
+        self._set(Health.OFFLINE, "stopped")
+
+    def _read_until_failure(self) -> bool:
+        got_data = False
+        driver = self.driver
+        while not self._stop.is_set():
+            try:
+                samples = driver.read(self.read_timeout_s)
+            except DeviceFault as exc:
+                self.errors += 1
+                self._set(Health.FAULT, str(exc))
+                return got_data
+            except Exception as exc:  # DriverError, OSError, a driver bug: reconnect
+                self.errors += 1
+                self._set(Health.OFFLINE, f"{type(exc).__name__}: {exc}")
+                return got_data
+            now = self.clock.now()
+            if samples:
+                got_data = True
+                self.samples += len(samples)
+                self._last_sample = now
+                if self.on_samples is not None:
+                    self.on_samples(self.name, samples)
+            reported = driver.health() if hasattr(driver, "health") else None
+            if reported is not None:
+                self._set(*reported)
+            elif samples:
+                self._set(Health.OK, "")
+            elif self._health is Health.OK and now - self._last_sample > self.stale_after_s:
+                self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
+            if len(driver.channels()) != self._known_channels:
+                self._publish_channels()
+        return got_data
+
+    def _publish_channels(self) -> None:
+        specs = self.driver.channels()
+        self._known_channels = len(specs)
+        if self.on_channels is not None:
+            self.on_channels(specs)
+
+    def _safe_close(self) -> None:
+        try:
+            self.driver.close()
+        except Exception as exc:  # closing a broken device must not kill the thread
+            log.debug("device %s: close failed: %s", self.name, exc)

@@ -1,0 +1,115 @@
+"""The status display: a live terminal screen on a tty, plain log lines otherwise.
+
+It runs on its own thread and only reads the daemon's state (the mailbox's
+latest tick, the loop stats, the device statuses), so it can never slow the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+import threading
+import time
+from typing import Any, TextIO
+
+from puppet.types import Health
+
+_COLOURS = {Health.OK: "32", Health.STALE: "33", Health.OFFLINE: "90", Health.FAULT: "31"}
+
+
+def _bar(value: float, lo: float, hi: float, width: int = 20) -> str:
+    if not math.isfinite(lo) or not math.isfinite(hi) or hi <= lo:
+        lo, hi = -math.pi, math.pi
+    u = min(max((value - lo) / (hi - lo), 0.0), 1.0)
+    pos = int(round(u * (width - 1)))
+    return "".join("█" if i == pos else "·" for i in range(width))
+
+
+class StatusDisplay:
+    def __init__(self, daemon: Any, mode: str = "auto", out: TextIO | None = None,
+                 interval_s: float = 2.0) -> None:
+        self.daemon = daemon
+        self.out = out or sys.stdout
+        if mode == "auto":
+            mode = "tty" if self.out.isatty() else "log"
+        self.mode = mode
+        self.interval_s = interval_s if mode == "log" else 0.1
+        self.extra_lines: list[str] = []  # e.g. the recorder's REC line
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="status", daemon=True)
+
+    def start(self) -> None:
+        if self.mode == "off":
+            return
+        if self.mode == "tty":
+            self.out.write("\x1b[?25l\x1b[2J")  # hide cursor, clear
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+        if self.mode == "tty":
+            self.out.write("\x1b[?25h\n")
+            self.out.flush()
+
+    def _run(self) -> None:
+        start = time.monotonic()
+        while not self._stop.wait(self.interval_s):
+            try:
+                if self.mode == "tty":
+                    self.out.write("\x1b[H" + self.screen() + "\x1b[J")
+                else:
+                    self.out.write(self.line(time.monotonic() - start) + "\n")
+                self.out.flush()
+            except (OSError, ValueError):  # stdout closed: stop displaying, keep running
+                return
+
+    # -- rendering (pure, tested) --------------------------------------------
+
+    def line(self, elapsed: float) -> str:
+        d = self.daemon
+        s = d.loop.stats.summary()
+        devs = " ".join(f"{x.name}={x.health.value}" for x in d.devices)
+        tick = d.mailbox.get()
+        moved = ""
+        if tick is not None:
+            names = d.pipeline.mapping.names[:4]
+            vals = d.pipeline.mapping.out[:4]
+            moved = " ".join(f"{n}={v:+.1f}" for n, v in zip(names, vals))
+        return (f"[{elapsed:7.1f}s] loop {s['achieved_hz']:.0f}/{s['rate_hz']:.0f} Hz "
+                f"late p99 {s['lateness_us_p99']:.0f}µs overruns {s['overruns']} | {devs} | {moved}")
+
+    def screen(self) -> str:
+        d = self.daemon
+        width = shutil.get_terminal_size((100, 30)).columns
+        s = d.loop.stats.summary()
+        rows = [
+            f"\x1b[1mpuppet\x1b[0m  {d.config.rig.name} — {d.config.source.name}",
+            f"loop {s['achieved_hz']:.0f}/{s['rate_hz']:.0f} Hz  tick p50 {s['tick_us_p50']:.0f} µs  "
+            f"lateness p50 {s['lateness_us_p50']:.0f} / p99 {s['lateness_us_p99']:.0f} / "
+            f"max {s['lateness_us_max']:.0f} µs  overruns {s['overruns']}",
+            "stages µs p50: " + "  ".join(
+                f"{k[:-8]} {v:.0f}" for k, v in s.items()
+                if k.endswith("_us_p50") and not k.startswith(("tick", "lateness"))),
+            "",
+            "\x1b[1mdevices\x1b[0m",
+        ]
+        now = d.clock.now()
+        for x in d.devices:
+            c = _COLOURS[x.health]
+            rows.append(f"  \x1b[{c}m{x.health.value:<8}\x1b[0m {x.name:<12} {x.driver:<10} "
+                        f"{x.rate_hz:7.0f} Hz  samples {x.samples:<9} errors {x.errors:<5} "
+                        f"reconnects {x.reconnects:<4} {now - x.since:6.1f}s  {x.detail[:40]}")
+        rows += ["", "\x1b[1mbindings\x1b[0m"]
+        m = d.pipeline.mapping
+        for i, name in enumerate(m.names[:16]):
+            flag = " \x1b[33mSTALE\x1b[0m" if m.stale[i] else ""
+            lo, hi = m.clamp_lo[i], m.clamp_hi[i]
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                lo, hi = min(m.out_min[i], m.out_max[i]), max(m.out_min[i], m.out_max[i])
+            rows.append(f"  {name:<16} {m.out[i]:+9.2f}  {_bar(m.out[i], lo, hi)}{flag}")
+        rows += self.extra_lines
+        rows += ["", "Ctrl-C to stop"]
+        return "\n".join(r[: width + 12] + "\x1b[K" for r in rows)
