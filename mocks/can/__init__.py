@@ -1,0 +1,1 @@
+"""Emulated CAN sensor nodes: an IMU, an encoder board, a CANopen node."""

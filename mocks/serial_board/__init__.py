@@ -1,0 +1,1 @@
+"""Serial sensor-board emulator on a pty, with garbage and disconnect injection."""
