@@ -218,16 +218,18 @@ class Light:
 class CameraPath:
     """A camera on a motion path, oriented by a look-at path: level unless rolled.
 
-    Each track is keyed on its own times. ``focus`` absent means the focus is
-    pulled to the distance of the look-at point. ``cuts`` are times where the
-    shot changes instantly: no track interpolates across a cut. ``max_tilt``
-    (radians) bounds how far the camera may tilt to keep the look-at point.
-    ``constant_speed`` moves the camera along its path at constant speed
-    within each shot (arc-length reparameterisation of the motion path).
+    Each track is keyed on its own times. The look-at point is the ``look_at``
+    track, or — when a subject position is passed to :meth:`camera` (a joint
+    the camera follows) — the subject plus the ``look_at`` track as an offset.
+    ``focus`` absent means the focus is pulled to the look-at distance.
+    ``cuts`` are times where the shot changes instantly: no track interpolates
+    across a cut. ``max_tilt`` (radians) bounds how far the camera may tilt.
+    ``constant_speed`` moves the camera at constant speed along its path within
+    each shot (arc-length reparameterisation of the motion path).
     """
 
     position: Track
-    look_at: Track
+    look_at: Track | None = None
     fov: Track | None = None
     focus: Track | None = None
     roll: Track | None = None
@@ -235,25 +237,25 @@ class CameraPath:
     max_tilt: float = TILT_LIMIT
     constant_speed: bool = False
 
-    def camera(self, t: float) -> Camera:
-        eye = self._eye(t)
-        target = self.look_at.at(t, self.cuts)
+    def camera(self, t: float, subject: np.ndarray | None = None) -> Camera:
+        if self.constant_speed:
+            eye = self.position.at_constant_speed(t, self.cuts)
+        else:
+            eye = self.position.at(t, self.cuts)
+        offset = self.look_at.at(t, self.cuts) if self.look_at is not None else np.zeros(3)
+        target = offset if subject is None else np.asarray(subject, dtype=float) + offset
         yaw, tilt = yaw_tilt_towards(target - eye)
         tilt = max(-self.max_tilt, min(self.max_tilt, tilt))
         fov = float(self.fov.at(t, self.cuts)[0]) if self.fov else 40.0
         roll = float(self.roll.at(t, self.cuts)[0]) if self.roll else 0.0
         if self.focus is not None:
             focus = float(self.focus.at(t, self.cuts)[0])
-        else:
+        else:  # pull focus to the object of interest
             focus = float(np.linalg.norm(target - eye))
         return Camera(eye, yaw, tilt, roll, fov, max(focus, 1e-3))
 
-    def _eye(self, t: float) -> np.ndarray:
-        if not self.constant_speed:
-            return self.position.at(t, self.cuts)
-        return self.position.at_constant_speed(t, self.cuts)
-
     @property
     def duration(self) -> float:
-        ends = [self.position.times[-1], self.look_at.times[-1]]
-        return float(max(ends))
+        ends = [float(self.position.times[-1])]
+        ends += [float(tr.times[-1]) for tr in (self.look_at, self.fov, self.focus) if tr]
+        return max(ends)

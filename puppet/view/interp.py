@@ -1,65 +1,66 @@
 """Keyed tracks for camera animation, with cuts and constant-speed travel.
 
-A :class:`Track` holds keys ``(time, value vector)`` and evaluates them with a
-smooth spline (Catmull-Rom through the keys, the lecture's default for camera
-moves), linear or step interpolation. The spline math lives in
-:func:`evaluate`, one call the curves library (``puppet.anim.curves``) can stand
-behind once it is available; the Track API does not change.
+A :class:`Track` holds keys ``(time, value vector)`` and evaluates them through
+the curves library (:mod:`puppet.anim.curves`): ``smooth`` is a time-keyed
+Catmull-Rom spline (Kochanek–Bartels with zero tension, continuity and bias),
+the lecture's default for camera moves; ``linear`` and ``step`` are there for
+mechanical moves and holds. Keys between two cuts form one shot; no curve
+reaches across a cut, so a cut is an instantaneous change of scene.
+
+Constant speed along a motion path uses the library's arc-length
+reparameterisation (Gauss–Legendre quadrature, Newton inversion).
 """
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from puppet.anim import curves
+from puppet.anim.arclength import ArcLength
+
 Kind = Literal["smooth", "linear", "step"]
-# Chord-table samples per key segment for arc-length reparameterisation.
-CHORDS_PER_SEGMENT = 64
 
 
-def evaluate(kind: Kind, times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
-    """Interpolate keys ``values[i]`` at ``times[i]`` (strictly increasing) at time ``t``.
-
-    Outside the keyed range the end keys hold. ``smooth`` is a non-uniform
-    Catmull-Rom spline (cubic Hermite with central-difference tangents, one-sided
-    at the ends): C1, passes through every key.
-    """
-    return np.array(_evaluate(kind, times, values, t), dtype=float)
-
-
-def _evaluate(kind: Kind, times: np.ndarray, values: np.ndarray, t: float) -> Any:
-    n = len(times)
-    if n == 1 or t <= times[0]:
-        return values[0].copy()
-    if t >= times[-1]:
-        return values[-1].copy()
-    i = bisect.bisect_right(times.tolist(), t) - 1
-    t0, t1 = float(times[i]), float(times[i + 1])
-    h = t1 - t0
-    u = (t - t0) / h
-    p0, p1 = values[i], values[i + 1]
+def make_curve(kind: Kind, times: np.ndarray, values: np.ndarray) -> Any:
+    """A callable ``f(t) -> (k,)`` through the keys; the end keys hold outside them."""
+    if len(times) == 1:
+        return curves.Step(times, values)
     if kind == "step":
-        return p0.copy()
+        return curves.Step(times, values)
     if kind == "linear":
-        return p0 + (p1 - p0) * u
-    m0 = _tangent(times, values, i)
-    m1 = _tangent(times, values, i + 1)
-    u2, u3 = u * u, u * u * u
-    h00 = 2 * u3 - 3 * u2 + 1
-    h10 = u3 - 2 * u2 + u
-    h01 = -2 * u3 + 3 * u2
-    h11 = u3 - u2
-    return h00 * p0 + h10 * h * m0 + h01 * p1 + h11 * h * m1
+        return curves.Linear(times, values)
+    return curves.catmull_rom_function(times, values)
 
 
-def _tangent(times: np.ndarray, values: np.ndarray, i: int) -> np.ndarray:
-    n = len(times)
-    lo, hi = max(i - 1, 0), min(i + 1, n - 1)
-    return np.asarray((values[hi] - values[lo]) / (times[hi] - times[lo]))
+class _TimeCurve:
+    """A function curve seen as a parametric curve over its key times (for arc length)."""
+
+    def __init__(self, curve: Any, times: np.ndarray) -> None:
+        self._curve = curve
+        self._times = times
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return float(self._times[0]), float(self._times[-1])
+
+    @property
+    def breaks(self) -> np.ndarray:
+        return self._times
+
+    # Function curves take 1-D time arrays; quadrature asks with 2-D ones: flatten.
+    def __call__(self, u: Any) -> np.ndarray:
+        ua = np.asarray(u, dtype=float)
+        out = np.asarray(self._curve(ua.reshape(-1)))
+        return out.reshape(ua.shape + out.shape[1:])
+
+    def derivative(self, u: Any) -> np.ndarray:
+        ua = np.asarray(u, dtype=float)
+        out = np.asarray(self._curve.derivative(ua.reshape(-1)))
+        return out.reshape(ua.shape + out.shape[1:])
 
 
 @dataclass
@@ -69,9 +70,8 @@ class Track:
     times: np.ndarray
     values: np.ndarray  # (n_keys, k)
     kind: Kind = "smooth"
-    _tables: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = field(
-        default_factory=dict, repr=False
-    )
+    _curves: dict[tuple[int, int], Any] = field(default_factory=dict, repr=False)
+    _arcs: dict[tuple[int, int], ArcLength] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float).reshape(-1)
@@ -100,33 +100,26 @@ class Track:
             hi = lo + 1
         return lo, hi
 
+    def _curve(self, lo: int, hi: int) -> Any:
+        key = (lo, hi)
+        if key not in self._curves:
+            self._curves[key] = make_curve(self.kind, self.times[lo:hi], self.values[lo:hi])
+        return self._curves[key]
+
     def at(self, t: float, cuts: Sequence[float] = ()) -> np.ndarray:
         lo, hi = self._shot(t, cuts)
-        return evaluate(self.kind, self.times[lo:hi], self.values[lo:hi], t)
+        return np.array(self._curve(lo, hi)(t), dtype=float).reshape(-1)
 
     def at_constant_speed(self, t: float, cuts: Sequence[float] = ()) -> np.ndarray:
         """The point that has travelled the same fraction of the shot's path length
-        as ``t`` of its time span: constant speed between the first and last key."""
+        as ``t`` of its time span: constant speed between the shot's first and last key."""
         lo, hi = self._shot(t, cuts)
-        if hi - lo < 2:
+        if hi - lo < 2 or self.kind == "step":
             return self.at(t, cuts)
-        params, lengths = self._chord_table(lo, hi)
+        key = (lo, hi)
+        if key not in self._arcs:
+            self._arcs[key] = ArcLength(_TimeCurve(self._curve(lo, hi), self.times[lo:hi]))
+        arc = self._arcs[key]
         t0, t1 = float(self.times[lo]), float(self.times[hi - 1])
         frac = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
-        total = float(lengths[-1])
-        if total <= 0.0:
-            return np.array(self.values[lo])
-        # Linear interpolation along chords (the lecture's real-time scheme).
-        u = float(np.interp(frac * total, lengths, params))
-        return evaluate(self.kind, self.times[lo:hi], self.values[lo:hi], u)
-
-    def _chord_table(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
-        key = (lo, hi)
-        if key not in self._tables:
-            times = self.times[lo:hi]
-            values = self.values[lo:hi]
-            params = np.linspace(times[0], times[-1], CHORDS_PER_SEGMENT * (hi - lo - 1) + 1)
-            pts = np.array([evaluate(self.kind, times, values, float(p)) for p in params])
-            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-            self._tables[key] = (params, np.concatenate([[0.0], np.cumsum(seg)]))
-        return self._tables[key]
+        return np.array(arc.point_at(frac * arc.total), dtype=float).reshape(-1)
