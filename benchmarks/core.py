@@ -1,0 +1,117 @@
+"""Foundation benchmarks: tick cost, loop lateness, filter cost.
+
+Keys (``puppet bench core --json``):
+
+* ``tick_us_p50_demo`` — one pipeline step of the demo config.
+* ``tick_us_p50_40j_90ch`` / ``tick_us_p99_40j_90ch`` — a 40-joint rig with
+  90 filtered channels (no IK). Target ≤ 200 µs at p50.
+* ``loop_lateness_us_p50_1khz`` / ``_p99_1khz`` — 10 s at 1 kHz (2 s with
+  ``--quick``), empty work. Target ≤ 100 µs at p99.
+* ``filter_us_per_frame_90ch`` — One Euro over 90 channels, one frame.
+* ``python_ref_us`` — a fixed pure-Python workload timed in the same run, so
+  figures from a loaded or throttled machine can be read relative to it.
+"""
+
+from __future__ import annotations
+
+import time
+import timeit
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from puppet.channels import ChannelTable
+from puppet.config import from_dict, load
+from puppet.loop import FixedRateLoop
+from puppet.mapping.smoothing import OneEuro
+from puppet.pipeline import Pipeline
+from puppet.types import Sample
+
+
+def _percentiles(samples: list[float]) -> tuple[float, float]:
+    a = np.array(samples) * 1e6
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def _time_steps(pipe: Pipeline, n: int, feed: list[Sample]) -> list[float]:
+    out = []
+    t = time.perf_counter()
+    for k in range(n):
+        now = t + k * 0.001
+        for s in feed:
+            pipe.channels.update(Sample(s.channel, s.value + 0.001 * k, None, now))
+        t0 = time.perf_counter()
+        pipe.step(now)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def big_rig_config(n_joints: int = 40, n_channels: int = 90) -> dict[str, Any]:
+    """A 40-joint tree (spine, arms, legs, fingers) with 90 smoothed bindings."""
+    joints: list[dict[str, Any]] = [{"name": "j0", "kind": "ball"}]
+    for i in range(1, n_joints):
+        parent = f"j{(i - 1) // 2 if i > 6 else i - 1}"
+        joints.append({"name": f"j{i}", "parent": parent, "kind": "ball", "offset": [0.0, 0.1, 0.02],
+                       "limits": [[-90, 90]] * 3})
+    dofs = [f"j{i}.{a}" for i in range(n_joints) for a in "zxy"]
+    bindings = []
+    kinds = ["one_euro", "ema", "slew", "spring"]
+    for c in range(n_channels):
+        bindings.append({
+            "target": dofs[c % len(dofs)], "channel": f"dev/c{c}", "deadband": 0.02,
+            "calibrate": {"in_min": -1.0, "in_max": 1.0, "out_min": -45.0, "out_max": 45.0},
+            "curve": {"kind": "expo", "amount": 0.3},
+            "smoothing": {"kind": kinds[c % 4], "max_rate": 500.0},
+        })
+    return {
+        "daemon": {"rate_hz": 1000},
+        "rig": {"joints": joints},
+        "devices": [{"name": "dev", "driver": "signal",
+                     "options": {"channels": [{"name": f"c{c}"} for c in range(n_channels)]}}],
+        "bindings": bindings,
+    }
+
+
+def python_reference_us() -> float:
+    return min(timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)) / 200 * 1e6
+
+
+def run(quick: bool = False) -> dict[str, float | int]:
+    n = 500 if quick else 5000
+    result: dict[str, float | int] = {"python_ref_us": round(python_reference_us(), 2)}
+
+    demo = Pipeline(load(), ChannelTable())
+    feed = [Sample(f"sig/{c.name}", 0.1, None, 0.0) for c in load().devices[0].options.channels]
+    result["tick_us_p50_demo"] = round(_percentiles(_time_steps(demo, n, feed))[0], 1)
+
+    cfg = from_dict(big_rig_config(), Path("<bench:40j_90ch>"))
+    big = Pipeline(cfg, ChannelTable())
+    feed = [Sample(f"dev/c{c}", 0.2, None, 0.0) for c in range(90)]
+    p50, p99 = _percentiles(_time_steps(big, n, feed))
+    result["tick_us_p50_40j_90ch"] = round(p50, 1)
+    result["tick_us_p99_40j_90ch"] = round(p99, 1)
+
+    idx = np.arange(90)
+    f = OneEuro(idx, np.full(90, 1.0), np.full(90, 0.1), np.full(90, 1.0))
+    x = np.random.default_rng(0).normal(size=90)
+    f.apply(x.copy(), 0.001)
+    reps = 2000 if quick else 20000
+    result["filter_us_per_frame_90ch"] = round(
+        min(timeit.repeat(lambda: f.apply(x.copy(), 0.001), number=reps, repeat=3)) / reps * 1e6, 2)
+
+    loop = FixedRateLoop(lambda now: None, 1000.0, spin_s=0.0002)
+    loop.start()
+    time.sleep(2.0 if quick else 10.0)
+    loop.stop()
+    lat = loop.stats.lateness.values() * 1e6
+    result["loop_lateness_us_p50_1khz"] = round(float(np.percentile(lat, 50)), 1)
+    result["loop_lateness_us_p99_1khz"] = round(float(np.percentile(lat, 99)), 1)
+    result["loop_overruns_1khz"] = loop.stats.overruns
+    return result
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run()))

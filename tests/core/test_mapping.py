@@ -1,0 +1,180 @@
+"""Mapping stages and smoothing: properties that must hold for any input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from puppet.config.model import BindingConfig, CalibrateConfig, RateConfig, SmoothingConfig, StaleConfig
+from puppet.mapping import Mapping, stages
+from puppet.mapping.smoothing import Ema, OneEuro, Slew, Spring
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+vec = arrays(np.float64, st.integers(1, 16), elements=unit)
+
+
+@given(vec, st.floats(0.0, 0.99))
+def test_deadband_stays_in_range_and_zeroes_small(x: np.ndarray, width: float) -> None:
+    w = np.full(len(x), width)
+    y = stages.deadband(x, w)
+    assert np.all(np.abs(y) <= 1.0 + 1e-12)
+    assert np.all(y[np.abs(x) <= width] == 0.0)
+    assert np.all(np.sign(y) * np.sign(x) >= 0)  # never flips direction
+
+
+@given(st.floats(0.0, 0.99))
+def test_deadband_full_deflection_reaches_one(width: float) -> None:
+    y = stages.deadband(np.array([-1.0, 1.0]), np.array([width, width]))
+    assert np.allclose(y, [-1.0, 1.0])
+
+
+@given(vec)
+def test_invert_twice_is_identity(x: np.ndarray) -> None:
+    s = -np.ones(len(x))
+    assert np.array_equal(stages.invert(stages.invert(x, s), s), x)
+
+
+@given(vec, st.floats(0.0, 1.0))
+def test_expo_keeps_range_ends_and_monotone(x: np.ndarray, a: float) -> None:
+    amt = np.full(len(x), a)
+    y = stages.expo(x, amt)
+    assert np.all(np.abs(y) <= 1.0 + 1e-12)
+    order = np.argsort(x)
+    assert np.all(np.diff(y[order]) >= -1e-12)
+    assert np.allclose(stages.expo(np.array([-1.0, 0.0, 1.0]), np.full(3, a)), [-1.0, 0.0, 1.0])
+
+
+@given(vec, st.floats(0.1, 5.0))
+def test_power_keeps_sign_and_range(x: np.ndarray, e: float) -> None:
+    y = stages.power(x, np.full(len(x), e))
+    assert np.all(np.abs(y) <= 1.0 + 1e-12)
+    assert np.all(np.sign(y) * np.sign(x) >= 0)  # may underflow to 0, never flips
+    assert np.all((y != 0) | (np.abs(x) < 1e-3))
+
+
+@given(
+    arrays(np.float64, 8, elements=st.floats(-1e4, 1e4)),
+    st.floats(-100, 0), st.floats(0.001, 100), st.floats(-50, 50), st.floats(1, 90),
+)
+def test_calibrated_output_stays_in_output_range(x, in_min, span, out_min, out_span) -> None:  # type: ignore[no-untyped-def]
+    in_max = in_min + span
+    n = len(x)
+    centre = np.full(n, in_min + span * 0.3)
+    y = stages.scale(stages.normalise(x, np.full(n, in_min), centre, np.full(n, in_max)),
+                     np.full(n, out_min), np.full(n, out_min + out_span))
+    assert np.all(y >= out_min - 1e-9) and np.all(y <= out_min + out_span + 1e-9)
+
+
+def test_calibrate_maps_centre_to_middle() -> None:
+    n = np.array([0.0, 512.0, 1023.0, 300.0])
+    y = stages.normalise(n, np.zeros(4), np.full(4, 512.0), np.full(4, 1023.0))
+    assert np.allclose(y[:3], [-1.0, 0.0, 1.0])
+    assert y[3] == -(512 - 300) / 512
+
+
+@given(st.lists(unit, min_size=1, max_size=200), st.floats(1, 500), st.floats(-90, 0), st.floats(0, 90))
+def test_rate_mode_stays_bounded(xs: list[float], speed: float, lo: float, hi: float) -> None:
+    pos = np.zeros(1)
+    for x in xs:
+        stages.rate(pos, np.array([x]), np.array([speed]), np.array([lo]), np.array([hi]), 0.01)
+        assert lo - 1e-9 <= pos[0] <= hi + 1e-9
+
+
+def test_rate_mode_integrates_speed() -> None:
+    pos = np.zeros(1)
+    for _ in range(100):
+        stages.rate(pos, np.array([0.5]), np.array([90.0]), np.array([-1e9]), np.array([1e9]), 0.01)
+    assert pos[0] == np.float64(45.0) or math.isclose(pos[0], 45.0, rel_tol=1e-9)
+
+
+def _run(f, xs: np.ndarray, dt: float = 0.004) -> np.ndarray:  # type: ignore[no-untyped-def]
+    out = []
+    for x in xs:
+        v = np.array([x])
+        f.apply(v, dt)
+        out.append(v[0])
+    return np.array(out)
+
+
+idx = np.array([0])
+
+
+@given(st.lists(st.floats(-10, 10), min_size=2, max_size=100))
+@settings(max_examples=50)
+def test_filters_stay_within_input_hull(xs: list[float]) -> None:
+    a = np.array(xs)
+    for f in (OneEuro(idx, np.array([1.0]), np.array([0.5]), np.array([1.0])), Ema(idx, np.array([0.3])),
+              Slew(idx, np.array([100.0]))):
+        y = _run(f, a)
+        assert np.all(y >= a.min() - 1e-9) and np.all(y <= a.max() + 1e-9)
+
+
+def test_filters_converge_to_a_constant() -> None:
+    a = np.concatenate([np.zeros(1), np.ones(2000)])
+    for f in (OneEuro(idx, np.array([1.0]), np.array([0.0]), np.array([1.0])), Ema(idx, np.array([0.1])),
+              Slew(idx, np.array([10.0])), Spring(idx, np.array([4.0]))):
+        y = _run(f, a)
+        assert abs(y[-1] - 1.0) < 1e-3, type(f).__name__
+
+
+def test_spring_is_critically_damped_no_overshoot() -> None:
+    y = _run(Spring(idx, np.array([4.0])), np.concatenate([np.zeros(1), np.ones(1000)]))
+    assert y.max() <= 1.0 + 1e-9
+    assert np.all(np.diff(y) >= -1e-12)
+
+
+def test_slew_limits_rate() -> None:
+    y = _run(Slew(idx, np.array([50.0])), np.concatenate([np.zeros(1), np.full(100, 10.0)]), dt=0.01)
+    assert np.max(np.diff(y)) <= 50.0 * 0.01 + 1e-12
+
+
+def test_one_euro_reduces_jitter_of_a_still_signal() -> None:
+    rng = np.random.default_rng(1)
+    noise = rng.normal(0.0, 0.1, 2000)
+    y = _run(OneEuro(idx, np.array([1.0]), np.array([0.0]), np.array([1.0])), noise)
+    assert y[500:].std() < noise[500:].std() / 5
+
+
+def make_mapping(**kw) -> Mapping:  # type: ignore[no-untyped-def]
+    table = {"a": 0, "b": 1}
+    b = BindingConfig(target="t", **kw)
+    return Mapping([b], table.__getitem__, [0.0], [True])
+
+
+def test_binding_weighted_sum_and_units() -> None:
+    from puppet.config.model import InputConfig
+
+    m = make_mapping(inputs=(InputConfig("a", 0.5), InputConfig("b", 0.5)),
+                     calibrate=CalibrateConfig(-1, 1, None, -90, 90))
+    out = m.step(np.array([1.0, 0.0]), np.array([True, True]), 0.0, 0.01)
+    assert math.isclose(m.out[0], 45.0) and math.isclose(out[0], math.pi / 4)
+
+
+def test_stale_channel_holds_then_eases_to_rest() -> None:
+    m = make_mapping(channel="a", stale=StaleConfig(hold_s=0.5, ease_s=1.0, rest=0.0),
+                     calibrate=CalibrateConfig(-1, 1, None, -90, 90))
+    fresh, stale = np.array([True, True]), np.array([False, True])
+    m.step(np.array([1.0, 0]), fresh, 0.0, 0.01)
+    assert m.out[0] == 90.0
+    m.step(np.array([0.2, 0]), stale, 0.1, 0.01)  # stale input value is ignored: hold
+    assert m.out[0] == 90.0
+    m.step(np.array([0.2, 0]), stale, 0.45, 0.01)
+    assert m.out[0] == 90.0
+    m.step(np.array([0.2, 0]), stale, 1.1, 0.01)  # half-way through the ease
+    assert 0.0 < m.out[0] < 90.0
+    m.step(np.array([0.2, 0]), stale, 2.0, 0.01)
+    assert m.out[0] == 0.0
+    m.step(np.array([0.5, 0]), fresh, 2.1, 0.01)  # fresh again: follows the input
+    assert m.out[0] == 45.0
+
+
+def test_rate_binding_integrates_and_clamps() -> None:
+    m = make_mapping(channel="a", rate=RateConfig(speed=100.0, min=-10.0, max=30.0),
+                     smoothing=SmoothingConfig())
+    for i in range(100):
+        m.step(np.array([1.0, 0]), np.array([True, True]), i * 0.01, 0.01)
+    assert m.out[0] == 30.0
