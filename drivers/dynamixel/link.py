@@ -1,0 +1,220 @@
+"""Validated transactions on an open ``PortHandler``.
+
+dynamixel-sdk 4.1.0 spins a core while it waits (``timeout=0`` reads) and
+accepts CRC-valid status packets of the wrong length, so replies are read here
+with blocking, bounded reads on the handler's serial port and every packet is
+checked: header, ID, LEN against what was asked, CRC (each cumulative CRC of a
+Fast Sync Read reply too), instruction and error byte.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from drivers.dynamixel import protocol as p
+from puppet.errors import DriverError
+
+
+class LinkError(DriverError):
+    """The port failed (serial exception, EIO): recreate the PortHandler."""
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    id: int
+    error: int
+    data: bytes
+
+
+class Link:
+    def __init__(self, handler: Any, baud: int, latency_ms: float = 1.0) -> None:
+        self.handler = handler
+        self.ser = handler.ser
+        self._fd: int = handler.ser.fileno()
+        self.baud = baud
+        # USB adapters add up to the latency timer each way; a pty adds nothing.
+        self.slack_s = 2 * latency_ms * 1e-3 + 2e-3
+        self.tx_count = 0
+
+    def wire(self, n: int) -> float:
+        return n * p.BITS_PER_BYTE / self.baud
+
+    def timeout_for(self, n_out: int, n_in: int, return_delay_s: float = 0.0) -> float:
+        return self.wire(n_out + n_in) + return_delay_s + self.slack_s
+
+    # -- raw I/O ------------------------------------------------------------------
+    def send(self, data: bytes) -> None:
+        try:
+            n = self.handler.writePort(data)
+        except Exception as exc:  # SerialException / OSError
+            raise LinkError(f"write failed: {exc}") from exc
+        if n != len(data):
+            raise LinkError(f"short write ({n} of {len(data)} bytes)")
+        self.tx_count += 1
+
+    def recv(self, n: int, timeout: float) -> bytes:
+        """Up to ``n`` bytes, blocking at most ``timeout`` (no busy-wait).
+
+        Straight on the handler's file descriptor: pyserial's ``timeout`` setter
+        reprograms the tty (a tcsetattr per call) and its read loop costs more
+        than the packet takes to decode.
+        """
+        fd = self._fd
+        deadline = time.perf_counter() + timeout
+        try:
+            data = os.read(fd, n) if select.select((fd,), (), (), timeout)[0] else b""
+            while len(data) < n:
+                left = deadline - time.perf_counter()
+                if left <= 0 or not select.select((fd,), (), (), left)[0]:
+                    break
+                more = os.read(fd, n - len(data))
+                if not more:
+                    raise LinkError("port closed (EOF)")
+                data += more
+        except OSError as exc:
+            raise LinkError(f"read failed: {exc}") from exc
+        return data
+
+    def flush_input(self) -> None:
+        try:
+            self.ser.reset_input_buffer()
+        except Exception as exc:
+            raise LinkError(f"flush failed: {exc}") from exc
+
+    def drain(self, quiet_s: float) -> None:
+        """Discard input until the line has been quiet for ``quiet_s``."""
+        while self.recv(4096, quiet_s):
+            pass
+
+    # -- one status packet --------------------------------------------------------
+    def read_status(self, expect_id: int, data_len: int, timeout: float) -> Status | None:
+        """The next status packet from ``expect_id`` with exactly ``data_len`` data bytes.
+
+        ``None`` on timeout; :class:`~drivers.dynamixel.protocol.PacketError` when a
+        packet arrived but is wrong (CRC, length, ID).
+        """
+        deadline = time.perf_counter() + timeout
+        want = 11 + data_len
+        buf = bytearray(self.recv(want, timeout))
+        while True:
+            try:
+                pkt, end = p.parse_one(buf)
+            except p.PacketError:
+                raise
+            if pkt is not None:
+                break
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                if buf:
+                    raise p.PacketError(f"truncated status packet ({len(buf)} bytes)", len(buf))
+                return None
+            more = self.recv(max(1, want - len(buf)), left)
+            if not more:
+                if buf:
+                    raise p.PacketError(f"truncated status packet ({len(buf)} bytes)", len(buf))
+                return None
+            buf += more
+        if pkt.instruction != p.STATUS:
+            raise p.PacketError(f"instruction 0x{pkt.instruction:02x}, not a status", end)
+        if pkt.id != expect_id:
+            raise p.PacketError(f"status from ID {pkt.id}, expected {expect_id}", end)
+        if len(pkt.params) != 1 + data_len:
+            raise p.PacketError(
+                f"ID {pkt.id}: {len(pkt.params) - 1} data bytes, expected {data_len}", end
+            )
+        return Status(pkt.id, pkt.params[0], pkt.params[1:])
+
+    def transact(
+        self,
+        dxl_id: int,
+        instruction: int,
+        params: bytes,
+        data_len: int,
+        return_delay_s: float = 0.0,
+    ) -> Status | None:
+        out = p.packet(dxl_id, instruction, params)
+        self.send(out)
+        return self.read_status(
+            dxl_id, data_len, self.timeout_for(len(out), 11 + data_len, return_delay_s)
+        )
+
+    def ping(self, dxl_id: int) -> tuple[int, int] | None:
+        """(model number, error byte) or None."""
+        st = self.transact(dxl_id, p.PING, b"", 3)
+        if st is None:
+            return None
+        return struct.unpack_from("<H", st.data)[0], st.error
+
+    def read(self, dxl_id: int, address: int, length: int) -> Status | None:
+        return self.transact(dxl_id, p.READ, p.read_params(address, length), length)
+
+    def write(self, dxl_id: int, address: int, data: bytes) -> Status | None:
+        return self.transact(dxl_id, p.WRITE, struct.pack("<H", address) + data, 0)
+
+
+class FastSyncReply:
+    """Validates Fast Sync Read replies for a fixed ID list and block length."""
+
+    def __init__(self, ids: tuple[int, ...], length: int) -> None:
+        self.ids = ids
+        self.length = length
+        self.size = 8 + (length + 4) * len(ids)
+        self.head = (
+            p.HEADER + struct.pack("<BH", p.BROADCAST_ID, self.size - 7) + bytes((p.STATUS,))
+        )
+        self._words = length % 2 == 0  # every boundary on an even offset: CRC two bytes a step
+
+    def parse(self, buf: bytes) -> tuple[list[tuple[int, int, int]], int | None]:
+        """Segments that validate, as ``[(id, error, data offset)]``, and the first bad index.
+
+        Each segment's CRC covers everything before it, so the prefix of a reply
+        cut short (a silent servo) or spoiled part-way is still trusted up to
+        the first bad segment. A LEN other than the one asked for (a CRC-valid
+        packet of the wrong length) makes the whole reply untrusted.
+        """
+        good: list[tuple[int, int, int]] = []
+        if buf[:8] != self.head:
+            return good, 0
+        n = len(buf)
+        if self._words:
+            t16 = p.crc_table16()
+            words = struct.unpack_from(f">{n // 2}H", buf)
+            crc = 0
+            for w in words[:4]:
+                crc = t16[crc ^ w]
+            per = (self.length + 2) // 2
+            idx = 4
+            for k, dxl_id in enumerate(self.ids):
+                if idx + per + 1 > len(words):
+                    return good, k
+                for w in words[idx : idx + per]:
+                    crc = t16[crc ^ w]
+                sent = words[idx + per]
+                off = 2 * idx
+                if buf[off + 1] != dxl_id or (((crc & 0xFF) << 8) | (crc >> 8)) != sent:
+                    return good, k
+                crc = t16[crc ^ sent]
+                good.append((dxl_id, buf[off], off + 2))
+                idx += per + 1
+        else:
+            crc = p.crc16(buf[:8])
+            step = self.length + 4
+            pos = 8
+            for k, dxl_id in enumerate(self.ids):
+                end = pos + step
+                if end > n:
+                    return good, k
+                crc = p.crc16(buf[pos : end - 2], crc)
+                if buf[pos + 1] != dxl_id or crc != (buf[end - 2] | (buf[end - 1] << 8)):
+                    return good, k
+                crc = p.crc16(buf[end - 2 : end], crc)
+                good.append((dxl_id, buf[pos], pos + 2))
+                pos = end
+        if n != self.size:
+            return [], 0
+        return good, None

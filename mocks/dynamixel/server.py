@@ -1,0 +1,303 @@
+"""The emulated bus behind a pty, with a stable ``/dev/serial/by-id``-style link.
+
+``DynamixelBusMock(name, options).start()`` returns the path of a symlink in a
+by-id folder (``usb-ROBOTIS_Emulated_Bus_<serial>-if00-port0``) pointing at
+the pty; the driver opens it with dynamixel-sdk's ``PortHandler`` like a real
+adapter. ``vanish(downtime_s)`` closes the pty (the client gets EIO) and later
+reappears under a new ``/dev/pts/N``, the link following, as a re-plugged USB
+adapter does.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import pty
+import select
+import sys
+import tempfile
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from drivers.dynamixel import protocol as p
+from mocks.dynamixel.bus import Bus, Fault
+from mocks.dynamixel.models import MODELS
+from mocks.dynamixel.servo import Servo
+from puppet.config.schema import Where, opt
+
+
+def parse_ids(spec: str | list[int] | tuple[int, ...]) -> list[int]:
+    """``"1-6,9"`` or a list → sorted unique IDs in 0..252."""
+    if not isinstance(spec, str):
+        ids = [int(i) for i in spec]
+    else:
+        ids = []
+        for part in spec.replace(" ", "").split(","):
+            if not part:
+                continue
+            if "-" in part:
+                a, b = part.split("-", 1)
+                ids.extend(range(int(a), int(b) + 1))
+            else:
+                ids.append(int(part))
+    if not ids or any(not 0 <= i <= p.MAX_ID for i in ids):
+        raise ValueError(f"IDs must be 0..{p.MAX_ID}, got {spec!r}")
+    return sorted(set(ids))
+
+
+@dataclass(frozen=True)
+class BusMockOptions:
+    ids: str = opt("1-6", doc='servo IDs, e.g. "1-6,9"')
+    baud: int = opt(4_000_000, min=9600, doc="bus baud rate")
+    model: str = opt("XM430-W350", doc="servo model: XM430-W350 or XL-320")
+    models: dict[str, str] = opt(default_factory=dict, doc="per-ID model override")  # noqa: RUF009
+    return_delay_us: float = opt(0.0, min=0, max=508, doc="Return Delay Time of every servo")
+    turnaround_us: float = opt(20.0, min=0, doc="servo turnaround added to every reply")
+    motion: str = opt("sine", doc="waldo motion: sine, still, or a CSV path (time_s, deg per ID)")
+    amplitude_deg: float = opt(30.0, doc="sine amplitude")
+    period_s: float = opt(4.0, min=0.01, doc="sine period")
+    serial: str = opt(
+        "", doc="adapter serial number in the by-id name (default from the mock name)"
+    )
+    by_id_dir: str = opt("", doc="folder for the by-id link (default a temp folder)")
+    spin_us: float = opt(
+        0.0, min=0, doc="busy-wait the last µs before a reply (precise; burns a core)"
+    )
+
+    def check(self, where: Where) -> None:
+        try:
+            parse_ids(self.ids)
+        except ValueError as exc:
+            raise where.key("ids").error('IDs like "1-6,9" in 0..252', self.ids) from exc
+        for m in (self.model, *self.models.values()):
+            if m not in MODELS:
+                raise where.key("model").error("one of " + ", ".join(MODELS), m)
+
+
+def sine_motion(
+    index: int, ticks_per_rev: float, amplitude_deg: float, period_s: float
+) -> Callable[[float], float]:
+    center = ticks_per_rev / 2
+    amp = amplitude_deg / 360.0 * ticks_per_rev
+    phase = index * 0.7
+
+    def motion(t: float) -> float:
+        return center + amp * math.sin(2 * math.pi * t / period_s + phase)
+
+    return motion
+
+
+def replay_motion(path: Path, column: int, ticks_per_rev: float) -> Callable[[float], float]:
+    """Linear interpolation of one column (degrees) of a CSV of ``time_s, deg, deg…``; loops."""
+    rows = []
+    for line in path.read_text().splitlines():
+        parts = [x.strip() for x in line.split(",")]
+        try:
+            rows.append([float(x) for x in parts])
+        except ValueError:
+            continue  # header
+    times = [r[0] for r in rows]
+    values = [r[1 + column % (len(r) - 1)] for r in rows]
+    span = times[-1] - times[0] if len(times) > 1 else 1.0
+    center = ticks_per_rev / 2
+
+    def motion(t: float) -> float:
+        tt = times[0] + (t % span)
+        import bisect
+
+        k = max(1, min(len(times) - 1, bisect.bisect_right(times, tt)))
+        t0, t1 = times[k - 1], times[k]
+        w = 0.0 if t1 == t0 else (tt - t0) / (t1 - t0)
+        deg = values[k - 1] + w * (values[k] - values[k - 1])
+        return center + deg / 360.0 * ticks_per_rev
+
+    return motion
+
+
+class DynamixelBusMock:
+    """A Protocol 2.0 bus of emulated servos on a pty (``[[mocks]] kind = "dynamixel"``)."""
+
+    Options = BusMockOptions
+
+    def __init__(self, name: str = "dxl", options: BusMockOptions | None = None) -> None:
+        self.name = name
+        self.options = options or BusMockOptions()
+        o = self.options
+        self.bus = Bus(o.baud, o.turnaround_us * 1e-6)
+        self.t0 = time.perf_counter()
+        for k, dxl_id in enumerate(parse_ids(o.ids)):
+            model = MODELS[o.models.get(str(dxl_id), o.model)]
+            servo = self.bus.add(dxl_id, model, return_delay_us=o.return_delay_us)
+            if o.motion == "sine":
+                servo.motion = sine_motion(k, model.ticks_per_rev, o.amplitude_deg, o.period_s)
+            elif o.motion not in ("still", ""):
+                servo.motion = replay_motion(Path(o.motion), k, model.ticks_per_rev)
+            servo.update(0.0)
+        serial = o.serial or "".join(ch for ch in name.upper() if ch.isalnum())[:12] or "DXL"
+        self.serial = serial
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        if o.by_id_dir:
+            self.by_id_dir = Path(o.by_id_dir)
+            self.by_id_dir.mkdir(parents=True, exist_ok=True)
+        else:
+            self._tmp = tempfile.TemporaryDirectory(prefix="dxl-by-id-")
+            self.by_id_dir = Path(self._tmp.name)
+        self.link = self.by_id_dir / f"usb-ROBOTIS_Emulated_Bus_{serial}-if00-port0"
+        self._lock = threading.RLock()  # guards the bus model (tests poke servos)
+        self._master = -1
+        self._slave = -1
+        self.pty_path = ""
+        self._stop = threading.Event()
+        self._gone_until = 0.0
+        self._thread: threading.Thread | None = None
+        self._wake_r, self._wake_w = os.pipe()
+        self._switch = sys.getswitchinterval()
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def start(self) -> str:
+        # dynamixel-sdk busy-waits holding the GIL; in-process the bus thread would
+        # only run every 5 ms (the default switch interval) and replies would time out.
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, 100e-6))
+        self._open_pty()
+        self._thread = threading.Thread(target=self._run, name=f"mock:{self.name}", daemon=True)
+        self._thread.start()
+        return str(self.link)
+
+    def stop(self) -> None:
+        self._stop.set()
+        os.write(self._wake_w, b"x")
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self._close_pty()
+        with contextlib.suppress(OSError):
+            os.close(self._wake_r)
+            os.close(self._wake_w)
+        if self._tmp is not None:
+            self._tmp.cleanup()
+        sys.setswitchinterval(self._switch)
+
+    def now(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def servo(self, dxl_id: int) -> Servo:
+        return self.bus.servos[dxl_id]
+
+    def inject(
+        self, kind: str, dxl_id: int, count: int | None = 1, rate: float = 1.0, value: int = 0x20
+    ) -> None:
+        with self._lock:
+            self.bus.inject(Fault(kind, dxl_id, count, rate, value))
+
+    def clear(self, dxl_id: int | None = None) -> None:
+        with self._lock:
+            self.bus.clear(dxl_id)
+
+    def vanish(self, downtime_s: float) -> None:
+        """Unplug: the pty closes now and a new one appears after ``downtime_s``."""
+        with self._lock:
+            self._gone_until = time.perf_counter() + downtime_s
+            self._close_pty()
+        os.write(self._wake_w, b"x")
+
+    # -- pty --------------------------------------------------------------------------------
+    def _open_pty(self) -> None:
+        master, slave = pty.openpty()
+        tty.setraw(master)
+        tty.setraw(slave)  # keep the slave open: else the master reads EIO when a client closes
+        self._master, self._slave = master, slave
+        self.pty_path = os.ttyname(slave)
+        tmp = self.link.with_suffix(".tmp")
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        tmp.symlink_to(self.pty_path)
+        tmp.replace(self.link)
+
+    def _close_pty(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.link.unlink()
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
+
+    # -- the bus loop -------------------------------------------------------------------------
+    def _run(self) -> None:
+        buf = bytearray()
+        bus_free = 0.0  # when the last reply finished on the wire
+        arrived = 0.0
+        spin = self.options.spin_us * 1e-6
+        while not self._stop.is_set():
+            master = self._master
+            if master < 0:
+                if self._gone_until and time.perf_counter() >= self._gone_until:
+                    with self._lock:
+                        self._gone_until = 0.0
+                        self._open_pty()
+                    buf.clear()
+                    continue
+                select.select([self._wake_r], [], [], 0.01)
+                self._drain_wake()
+                continue
+            try:
+                ready, _, _ = select.select([master, self._wake_r], [], [], 0.05)
+            except (OSError, ValueError):
+                continue
+            if self._wake_r in ready:
+                self._drain_wake()
+            if master not in ready:
+                continue
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:
+                continue
+            now = time.perf_counter()
+            if not buf:
+                arrived = now
+            buf += chunk
+            start = 0
+            while True:
+                try:
+                    pkt, end = p.parse_one(buf, start)
+                except p.PacketError as exc:
+                    self.bus.counts["bad_packets"] += 1
+                    start = exc.args[1]
+                    continue
+                if pkt is None:
+                    del buf[:end]
+                    break
+                n = end - buf.find(p.HEADER, start)
+                start = end
+                # the instruction's last byte is on the wire after its own wire time
+                t_in = max(arrived, bus_free) + self.bus.wire(n)
+                with self._lock:
+                    replies = self.bus.handle(t_in - self.t0, pkt)
+                for r in replies:
+                    due = t_in + r.at
+                    _wait_until(due, spin)
+                    try:
+                        os.write(master, r.data)
+                    except OSError:
+                        break
+                bus_free = t_in + (replies[-1].at if replies else 0.0)
+                arrived = bus_free
+
+    def _drain_wake(self) -> None:
+        with contextlib.suppress(BlockingIOError, OSError):
+            os.set_blocking(self._wake_r, False)
+            os.read(self._wake_r, 64)
+
+
+def _wait_until(deadline: float, spin: float) -> None:
+    delay = deadline - time.perf_counter() - spin
+    if delay > 0:
+        time.sleep(delay)
+    if spin > 0:
+        while time.perf_counter() < deadline:
+            pass

@@ -1,0 +1,165 @@
+"""One emulated servo: a control table plus just enough physics.
+
+Torque on: present position moves toward the goal at the profile velocity (or
+the model's no-load speed when it is 0), and stops if the Bus Watchdog
+expires. Torque off (a waldo): present position follows ``motion(t)`` in ticks
+when one is set (a script or a replay), otherwise it stays where it is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from drivers.dynamixel import protocol as p
+from mocks.dynamixel.models import ServoModel
+
+Motion = Callable[[float], float]  # time (s) -> position (ticks)
+
+
+class Servo:
+    def __init__(self, dxl_id: int, model: ServoModel, start_ticks: float | None = None) -> None:
+        self.model = model
+        self.table = bytearray(model.table_size)
+        for name, value in model.defaults.items():
+            self._store(name, value)
+        self._store("id", dxl_id)
+        self.position = float(start_ticks if start_ticks is not None else model.ticks_per_rev / 2)
+        self.velocity = 0.0  # ticks/s
+        self.hardware_error = 0
+        self.motion: Motion | None = None
+        self._t = 0.0
+        self._last_instruction = 0.0
+        self._watchdog_tripped = False
+        self._store("goal_position", round(self.position))
+        self._publish()
+
+    # -- table access --------------------------------------------------------------
+    @property
+    def id(self) -> int:
+        return self._load("id")
+
+    @property
+    def return_delay_s(self) -> float:
+        return self._load("return_delay") * 2e-6
+
+    def _load(self, name: str) -> int:
+        f = self.model.fields[name]
+        return int.from_bytes(self.table[f.address : f.address + f.size], "little", signed=f.signed)
+
+    def _store(self, name: str, value: int) -> None:
+        f = self.model.fields.get(name)
+        if f is None:
+            return
+        lo, hi = (
+            (-(1 << (8 * f.size - 1)), (1 << (8 * f.size - 1)) - 1)
+            if f.signed
+            else (0, (1 << (8 * f.size)) - 1)
+        )
+        value = max(lo, min(hi, int(value)))
+        self.table[f.address : f.address + f.size] = value.to_bytes(
+            f.size, "little", signed=f.signed
+        )
+
+    def get(self, name: str) -> int:
+        return self._load(name)
+
+    @property
+    def torque(self) -> bool:
+        return self._load("torque_enable") == 1
+
+    # -- instructions ----------------------------------------------------------------
+    def touch(self, t: float) -> None:
+        """An instruction reached this servo (keeps the Bus Watchdog fed)."""
+        self.update(t)
+        self._last_instruction = t
+
+    def read(self, t: float, address: int, length: int) -> tuple[int, bytes]:
+        self.update(t)
+        if address + length > len(self.table) or length == 0:
+            return p.ERR_ACCESS, b""
+        return 0, bytes(self.table[address : address + length])
+
+    def write(self, t: float, address: int, data: bytes) -> int:
+        """Apply a write; returns the status error number (0 = ok)."""
+        self.update(t)
+        end = address + len(data)
+        if end > len(self.table):
+            return p.ERR_ACCESS
+        for f in self.model.fields.values():
+            if f.address < end and address < f.address + f.size and not f.writable:
+                return p.ERR_ACCESS
+        if address < self.model.eeprom_end and self.torque:
+            return p.ERR_ACCESS  # EEPROM is locked while torque is on
+        torque_before = self.torque
+        self.table[address:end] = data
+        if not torque_before and self.torque:
+            # torque on: hold where we are until a goal arrives
+            if not _overlaps(self.model.fields["goal_position"].address, 4, address, end):
+                self._store("goal_position", round(self.position))
+            self._watchdog_tripped = False
+        wd = self.model.fields.get("bus_watchdog")
+        if wd is not None and _overlaps(wd.address, 1, address, end):
+            self._watchdog_tripped = False
+        return 0
+
+    def reboot(self) -> None:
+        self.hardware_error = 0
+        self._store("torque_enable", 0)
+        self._watchdog_tripped = False
+        self._publish()
+
+    # -- physics -------------------------------------------------------------------
+    def update(self, t: float) -> None:
+        dt = t - self._t
+        if dt < 0:
+            return
+        self._t = t
+        before = self.position
+        if self.torque:
+            self._check_watchdog(t)
+            goal = float(self._load("goal_position"))
+            if self._watchdog_tripped:
+                goal = self.position
+            speed = self._speed_ticks()
+            step = max(-speed * dt, min(speed * dt, goal - self.position))
+            self.position += step
+        elif self.motion is not None:
+            self.position = float(self.motion(t))
+        self.velocity = (self.position - before) / dt if dt > 0 else self.velocity
+        self._publish()
+
+    def _speed_ticks(self) -> float:
+        units = self._load("profile_velocity") if "profile_velocity" in self.model.fields else 0
+        rpm = units * self.model.velocity_unit_rpm if units > 0 else self.model.max_rpm
+        return min(rpm, self.model.max_rpm) * self.model.ticks_per_rev / 60.0
+
+    def _check_watchdog(self, t: float) -> None:
+        if "bus_watchdog" not in self.model.fields or self._watchdog_tripped:
+            return
+        wd = self._load("bus_watchdog")
+        if wd > 0 and t - self._last_instruction > wd * 0.020:
+            self._watchdog_tripped = True
+            self._store("bus_watchdog", -1)  # what X-series report after a watchdog stop
+
+    @property
+    def watchdog_tripped(self) -> bool:
+        return self._watchdog_tripped
+
+    def _publish(self) -> None:
+        self._store("present_position", round(self.position))
+        rpm = self.velocity * 60.0 / self.model.ticks_per_rev
+        self._store("present_velocity", round(rpm / self.model.velocity_unit_rpm))
+        goal = self._load("goal_position")
+        self._store("moving", int(self.torque and abs(goal - self.position) > 1))
+        self._store(
+            "present_current",
+            round(math.copysign(min(abs(goal - self.position), 300), goal - self.position))
+            if self.torque
+            else 0,
+        )
+        self._store("hardware_error_status", self.hardware_error)
+
+
+def _overlaps(a: int, n: int, start: int, end: int) -> bool:
+    return a < end and start < a + n
