@@ -1,0 +1,170 @@
+"""Read a take into arrays: header, raw samples, targets, solved joints, events.
+
+Reading is a linear scan (MCAP ``StreamReader`` with CRC checks), so it works
+on finished takes and, up to the first torn record, on ``.partial`` leftovers.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
+
+from puppet.errors import TakeError
+from puppet.rig.skeleton import Skeleton
+from puppet.take import format as fmt
+from puppet.take.rigdata import skeleton_from_dict
+
+Array = npt.NDArray[np.float64]
+
+
+def iter_messages(path: Path) -> Iterator[tuple[str, Message]]:
+    """(topic, message) in file order; stops quietly at a torn tail."""
+    topics: dict[int, str] = {}
+    with open(path, "rb") as f:
+        reader = StreamReader(f, validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    yield topics.get(record.channel_id, "?"), record
+        except Exception:
+            return
+
+
+@dataclass
+class RawSamples:
+    """Every raw sample, flattened: ``channel[k]`` indexes ``names``."""
+
+    names: list[str]
+    channel: npt.NDArray[np.intp]
+    value: Array
+    device_time: Array  # NaN where the device has no clock
+    receive_time: Array
+    device: list[str]  # per sample
+
+    def series(self, name: str) -> tuple[Array, Array]:
+        """(receive times, values) of one channel."""
+        if name not in self.names:
+            raise TakeError(f"no raw channel {name!r} (have: {', '.join(self.names)})")
+        sel = self.channel == self.names.index(name)
+        return self.receive_time[sel], self.value[sel]
+
+
+@dataclass
+class Take:
+    path: Path
+    header: dict[str, Any]
+    times: Array  # tick times of /solved
+    q: Array  # (n_ticks, n_dofs)
+    target_times: Array
+    targets: Array  # (n_ticks, n_targets)
+    raw: RawSamples
+    events: list[dict[str, Any]] = field(default_factory=list)
+    complete: bool = True
+
+    @property
+    def dofs(self) -> list[str]:
+        return list(self.header.get("dofs", []))
+
+    @property
+    def target_names(self) -> list[str]:
+        return list(self.header.get("targets", []))
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0]) if len(self.times) > 1 else 0.0
+
+    @property
+    def start(self) -> float:
+        return float(self.times[0]) if len(self.times) else 0.0
+
+    def skeleton(self) -> Skeleton:
+        return skeleton_from_dict(self.header["rig"])
+
+    def dof(self, name: str) -> Array:
+        if name not in self.dofs:
+            raise TakeError(f"no dof {name!r} in take (have: {', '.join(self.dofs)})")
+        return np.asarray(self.q[:, self.dofs.index(name)])
+
+    def rate_hz(self) -> float:
+        if len(self.times) < 2:
+            return 0.0
+        return float(1.0 / np.median(np.diff(self.times)))
+
+
+def _floats(values: list[Any]) -> list[float]:
+    return [np.nan if v is None else float(v) for v in values]
+
+
+def read_take(path: str | Path) -> Take:
+    p = Path(path)
+    if not p.exists():
+        raise TakeError(f"no take at {p}")
+    header: dict[str, Any] | None = None
+    times: list[float] = []
+    rows: list[list[float]] = []
+    ttimes: list[float] = []
+    trows: list[list[float]] = []
+    names: list[str] = []
+    index: dict[str, int] = {}
+    ch: list[int] = []
+    val: list[float] = []
+    dev_t: list[float] = []
+    rec_t: list[float] = []
+    devs: list[str] = []
+    events: list[dict[str, Any]] = []
+    for topic, msg in iter_messages(p):
+        data = json.loads(msg.data)
+        if topic == fmt.HEADER:
+            header = data
+        elif topic == fmt.SOLVED:
+            times.append(float(data["t"]))
+            rows.append(_floats(data["q"]))
+        elif topic == fmt.TARGETS:
+            ttimes.append(float(data["t"]))
+            trows.append(_floats(data["values"]))
+        elif topic == fmt.RAW:
+            for c in data["channels"]:
+                if c not in index:
+                    index[c] = len(names)
+                    names.append(c)
+                ch.append(index[c])
+            val.extend(_floats(data["values"]))
+            dt = data.get("device_times") or [None] * len(data["channels"])
+            dev_t.extend(_floats(dt))
+            rec_t.extend(float(v) for v in data["receive_times"])
+            devs.extend([data.get("device", "")] * len(data["channels"]))
+        elif topic == fmt.EVENTS:
+            events.append(data)
+    if header is None or header.get("format") != fmt.FORMAT:
+        raise TakeError(f"{p} is not a puppet take (no {fmt.HEADER} message)")
+    n_dofs = len(header.get("dofs", []))
+    n_targets = len(header.get("targets", []))
+    raw = RawSamples(
+        names,
+        np.array(ch, dtype=np.intp),
+        np.array(val, dtype=float),
+        np.array(dev_t, dtype=float),
+        np.array(rec_t, dtype=float),
+        devs,
+    )
+    return Take(
+        path=p,
+        header=header,
+        times=np.array(times, dtype=float),
+        q=np.array(rows, dtype=float).reshape(len(rows), n_dofs),
+        target_times=np.array(ttimes, dtype=float),
+        targets=np.array(trows, dtype=float).reshape(len(trows), n_targets),
+        raw=raw,
+        events=events,
+        complete=not p.name.endswith(".partial"),
+    )
