@@ -1,0 +1,313 @@
+"""Compile a parsed descriptor into fast report decoders.
+
+Each input report gets one generated function ``bytes → tuple[int, ...]``: all
+byte-aligned 8/16/32/64-bit values come out of a single precompiled
+``struct.unpack_from`` and the rest from one ``int.from_bytes`` per run of
+unaligned bits, then a shift and a mask each. Nothing is looked up per report,
+which is what makes ≥ 200,000 DS4 reports/s possible in pure Python.
+
+Normalisation is a second generated function over the raw tuple, compiled for
+the slots a caller wants (the driver skips vendor bytes):
+
+* ``BUTTON`` (logical range 0..1): 0.0 / 1.0.
+* ``AXIS`` (sticks and anything with a negative logical minimum): −1..1 from
+  the logical range, clamped; a null value reads as centred (0.0).
+* ``UNIPOLAR`` (triggers, sliders, throttles): 0..1, clamped; null reads 0.0.
+* ``HAT``: the angle in turns (0 = north, clockwise), −1.0 when centred (the
+  value is outside the logical range: the null state).
+* ``ARRAY``: 1.0 when the slot names a usage, else 0.0 (see :meth:`Decoder.active`).
+* ``RAW``: the logical range is empty; 0.0.
+
+Reports of the wrong length or with an unknown report ID are rejected and
+counted (``wrong_length``, ``unknown_id``), never decoded.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from drivers.hid.descriptor import Field, Report, ReportDescriptor, ReportKind
+from drivers.hid.usages import BIPOLAR_AXES, HAT_SWITCH, usage_name
+
+
+class SlotKind(enum.Enum):
+    BUTTON = "button"
+    AXIS = "axis"
+    UNIPOLAR = "unipolar"
+    HAT = "hat"
+    ARRAY = "array"
+    RAW = "raw"
+
+
+@dataclass(frozen=True, slots=True)
+class Slot:
+    """One value of a report: where its bits are and how to read it."""
+
+    index: int  # position in the decoded tuple
+    field: Field
+    value_index: int  # which of the field's ``count`` values
+    bit_offset: int
+    size: int
+    usage: int  # 0 for array slots (their value selects the usage)
+    kind: SlotKind
+
+    @property
+    def signed(self) -> bool:
+        return self.field.logical_min < 0
+
+    @property
+    def name(self) -> str:
+        return usage_name(self.usage) if self.usage else "array"
+
+
+def classify(f: Field, usage: int) -> SlotKind:
+    if f.is_array:
+        return SlotKind.ARRAY
+    if usage == HAT_SWITCH and f.logical_max > f.logical_min:
+        return SlotKind.HAT
+    if f.logical_min == 0 and f.logical_max == 1:
+        return SlotKind.BUTTON
+    if f.logical_max <= f.logical_min:
+        return SlotKind.RAW
+    if usage in BIPOLAR_AXES or f.logical_min < 0:
+        return SlotKind.AXIS
+    return SlotKind.UNIPOLAR
+
+
+def report_slots(report: Report) -> tuple[Slot, ...]:
+    """Every data value of a report in bit order (constant and 0-bit fields carry none)."""
+    slots: list[Slot] = []
+    for f in report.fields:
+        if f.is_constant or f.size == 0:
+            continue
+        for i in range(f.count):
+            usage = 0 if f.is_array else f.usage_at(i)
+            slots.append(
+                Slot(len(slots), f, i, f.bit_offset + i * f.size, f.size, usage, classify(f, usage))
+            )
+    return tuple(slots)
+
+
+_STRUCT_CODES = {8: "B", 16: "H", 32: "I", 64: "Q"}
+
+
+def _single_byte(s: Slot) -> bool:
+    """Lies inside one byte without filling it: decoded by a 256-entry table."""
+    return s.size < 8 and s.bit_offset // 8 == (s.bit_offset + s.size - 1) // 8
+
+
+def _raw(s: Slot, word: int, shift: int) -> int:
+    value = word >> shift & ((1 << s.size) - 1)
+    if s.signed and value >> (s.size - 1):
+        value -= 1 << s.size
+    return value
+
+
+MAX_TABLE_BYTES = 64  # bound the tables' memory for pathological descriptors
+
+
+def _compile_extract(slots: Sequence[Slot]) -> Callable[[bytes], tuple[int, ...]]:
+    """Generate ``data → raw values`` for these slots (which are in bit order)."""
+    namespace: dict[str, object] = {"from_bytes": int.from_bytes}
+    lines = ["def extract(data):"]
+    exprs: dict[int, str] = {}
+    aligned = [s for s in slots if s.bit_offset % 8 == 0 and s.size in _STRUCT_CODES]
+    if aligned:
+        fmt, pos = ["<"], 0
+        for s in aligned:
+            byte = s.bit_offset // 8
+            if byte > pos:
+                fmt.append(f"{byte - pos}x")
+            code = _STRUCT_CODES[s.size]
+            fmt.append(code.lower() if s.signed else code)
+            pos = byte + s.size // 8
+            exprs[s.index] = f"a{s.index}"
+        namespace["unpack"] = struct.Struct("".join(fmt)).unpack_from
+        lines.append(f"    {', '.join(exprs[s.index] for s in aligned)}, = unpack(data)")
+    # Slots packed inside one byte (buttons, hats): one table lookup per byte.
+    by_byte: dict[int, list[Slot]] = {}
+    for s in slots:
+        if s.index not in exprs and _single_byte(s):
+            by_byte.setdefault(s.bit_offset // 8, []).append(s)
+    for byte in list(by_byte)[:MAX_TABLE_BYTES]:
+        group = by_byte[byte]
+        table = tuple(tuple(_raw(s, b, s.bit_offset % 8) for s in group) for b in range(256))
+        namespace[f"t{byte}"] = table
+        exprs[group[0].index] = f"*t{byte}[data[{byte}]]"
+        for s in group[1:]:
+            exprs[s.index] = ""  # produced by the group's first entry
+    # The rest: one big-int per run of overlapping byte ranges, then shift and mask.
+    rest = [s for s in slots if s.index not in exprs]
+    runs: list[list[Slot]] = []
+    run_end = -1
+    for s in rest:
+        first, last = s.bit_offset // 8, (s.bit_offset + s.size - 1) // 8
+        if runs and first <= run_end:
+            runs[-1].append(s)
+            run_end = max(run_end, last)
+        else:
+            runs.append([s])
+            run_end = last
+    for r, run in enumerate(runs):
+        start = run[0].bit_offset // 8
+        stop = max((s.bit_offset + s.size - 1) // 8 for s in run) + 1
+        lines.append(f"    w{r} = from_bytes(data[{start}:{stop}], 'little')")
+        for s in run:
+            shift = s.bit_offset - 8 * start
+            mask = (1 << s.size) - 1
+            expr = f"(w{r} >> {shift} & {mask})" if shift else f"(w{r} & {mask})"
+            if s.signed:
+                half = 1 << (s.size - 1)
+                expr = f"(({expr} ^ {half}) - {half})"
+            exprs[s.index] = expr
+    body = ", ".join(e for s in slots if (e := exprs[s.index]))
+    lines.append(f"    return ({body},)" if slots else "    return ()")
+    exec("\n".join(lines), namespace)
+    return namespace["extract"]  # type: ignore[return-value]
+
+
+def _bit_range(s: Slot) -> tuple[int, int]:
+    if s.signed:
+        return -(1 << (s.size - 1)), (1 << (s.size - 1)) - 1
+    return 0, (1 << s.size) - 1
+
+
+def _norm_expr(s: Slot, v: str) -> str:
+    f = s.field
+    lo, hi = f.logical_min, f.logical_max
+    bit_lo, bit_hi = _bit_range(s)
+    fits = lo <= bit_lo and bit_hi <= hi  # no value can be out of range: skip the checks
+    inside = "True" if fits else f"{lo} <= {v} <= {hi}"
+    if s.kind is SlotKind.BUTTON:
+        return f"(1.0 if {v} == 1 else 0.0)"
+    if s.kind is SlotKind.HAT:
+        return f"(({v} - {lo}) * {1.0 / (hi - lo + 1)!r} if {inside} else -1.0)"
+    if s.kind in (SlotKind.AXIS, SlotKind.UNIPOLAR):
+        if s.kind is SlotKind.AXIS:
+            low, offset, scale = -1.0, (lo + hi) / 2.0, 2.0 / (hi - lo)
+        else:
+            low, offset, scale = 0.0, float(lo), 1.0 / (hi - lo)
+        expr = f"({v} - {offset!r}) * {scale!r}"
+        if fits:
+            return f"({expr})"
+        if f.has_null_state:  # a null value reads as centred / released
+            return f"(({expr}) if {inside} else 0.0)"
+        return f"min(1.0, max({low!r}, {expr}))"
+    if s.kind is SlotKind.ARRAY:
+        return f"(1.0 if {inside} else 0.0)"
+    return "0.0"
+
+
+def compile_normalizer(slots: Sequence[Slot]) -> Callable[[Sequence[int]], tuple[float, ...]]:
+    """Generate ``raw values → normalised values`` for the chosen slots (in the given order)."""
+    body = ", ".join(_norm_expr(s, f"v[{s.index}]") for s in slots)
+    src = (
+        f"def normalize(v):\n    return ({body},)\n"
+        if slots
+        else "def normalize(v):\n    return ()\n"
+    )
+    namespace: dict[str, object] = {}
+    exec(src, namespace)
+    return namespace["normalize"]  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class CompiledReport:
+    report: Report
+    slots: tuple[Slot, ...]
+    length: int  # bytes, report-ID byte included
+    extract: Callable[[bytes], tuple[int, ...]]
+    normalize: Callable[[Sequence[int]], tuple[float, ...]]
+
+
+class Decoder:
+    """Decodes one kind of report (input by default) of one descriptor."""
+
+    def __init__(self, descriptor: ReportDescriptor, kind: ReportKind = ReportKind.INPUT) -> None:
+        self.descriptor = descriptor
+        self.numbered = descriptor.numbered
+        self.reports: dict[int, CompiledReport] = {}
+        for report in descriptor.of_kind(kind):
+            slots = report_slots(report)
+            self.reports[report.report_id] = CompiledReport(
+                report,
+                slots,
+                report.byte_length,
+                _compile_extract(slots),
+                compile_normalizer(slots),
+            )
+        # Windows hands every report padded to the longest one; accept that length too.
+        self.padded_length = max((r.length for r in self.reports.values()), default=0)
+        self.wrong_length = 0
+        self.unknown_id = 0
+        self.decoded = 0
+
+    @property
+    def rejected(self) -> int:
+        return self.wrong_length + self.unknown_id
+
+    def lookup(self, data: bytes) -> CompiledReport | None:
+        """The report these bytes claim to be, if their ID and length fit; counts rejects."""
+        if self.numbered:
+            if not data:
+                self.wrong_length += 1
+                return None
+            compiled = self.reports.get(data[0])
+        else:
+            compiled = self.reports.get(0)
+        if compiled is None:
+            self.unknown_id += 1
+            return None
+        n = len(data)
+        if n != compiled.length and n != self.padded_length:
+            self.wrong_length += 1
+            return None
+        return compiled
+
+    def decode(self, data: bytes) -> tuple[int, tuple[int, ...]] | None:
+        """``(report_id, raw values)``, or ``None`` for a rejected report."""
+        compiled = self.lookup(data)
+        if compiled is None:
+            return None
+        self.decoded += 1
+        return compiled.report.report_id, compiled.extract(data)
+
+    def slots(self, report_id: int) -> tuple[Slot, ...]:
+        return self.reports[report_id].slots
+
+    def active(self, slot: Slot, value: int) -> int:
+        """The usage an array slot's value selects, or 0 for none ("no event")."""
+        f = slot.field
+        index = value - f.logical_min
+        if not 0 <= index < f.usage_count or value > f.logical_max:
+            return 0
+        usage = f.usage_at(index)
+        return usage if usage & 0xFFFF else 0
+
+    def entries(self, data: bytes) -> tuple[int, list[tuple[Slot, int, int, float]]] | None:
+        """Report as ``(report_id, [(slot, usage, raw value, normalised)])`` (the JSON shape).
+
+        One entry per value of a variable field; for array fields, one per
+        usage currently active (in slot order, without repeats).
+        """
+        compiled = self.lookup(data)
+        if compiled is None:
+            return None
+        self.decoded += 1
+        raw = compiled.extract(data)
+        norm = compiled.normalize(raw)
+        out: list[tuple[Slot, int, int, float]] = []
+        seen: set[int] = set()
+        for slot in compiled.slots:
+            value = raw[slot.index]
+            if slot.kind is SlotKind.ARRAY:
+                usage = self.active(slot, value)
+                if usage and usage not in seen:
+                    seen.add(usage)
+                    out.append((slot, usage, value, 1.0))
+            else:
+                out.append((slot, slot.usage, value, norm[slot.index]))
+        return compiled.report.report_id, out
