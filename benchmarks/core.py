@@ -52,23 +52,39 @@ def big_rig_config(n_joints: int = 40, n_channels: int = 90) -> dict[str, Any]:
     joints: list[dict[str, Any]] = [{"name": "j0", "kind": "ball"}]
     for i in range(1, n_joints):
         parent = f"j{(i - 1) // 2 if i > 6 else i - 1}"
-        joints.append({"name": f"j{i}", "parent": parent, "kind": "ball", "offset": [0.0, 0.1, 0.02],
-                       "limits": [[-90, 90]] * 3})
+        joints.append(
+            {
+                "name": f"j{i}",
+                "parent": parent,
+                "kind": "ball",
+                "offset": [0.0, 0.1, 0.02],
+                "limits": [[-90, 90]] * 3,
+            }
+        )
     dofs = [f"j{i}.{a}" for i in range(n_joints) for a in "zxy"]
     bindings = []
     kinds = ["one_euro", "ema", "slew", "spring"]
     for c in range(n_channels):
-        bindings.append({
-            "target": dofs[c % len(dofs)], "channel": f"dev/c{c}", "deadband": 0.02,
-            "calibrate": {"in_min": -1.0, "in_max": 1.0, "out_min": -45.0, "out_max": 45.0},
-            "curve": {"kind": "expo", "amount": 0.3},
-            "smoothing": {"kind": kinds[c % 4], "max_rate": 500.0},
-        })
+        bindings.append(
+            {
+                "target": dofs[c % len(dofs)],
+                "channel": f"dev/c{c}",
+                "deadband": 0.02,
+                "calibrate": {"in_min": -1.0, "in_max": 1.0, "out_min": -45.0, "out_max": 45.0},
+                "curve": {"kind": "expo", "amount": 0.3},
+                "smoothing": {"kind": kinds[c % 4], "max_rate": 500.0},
+            }
+        )
     return {
         "daemon": {"rate_hz": 1000},
         "rig": {"joints": joints},
-        "devices": [{"name": "dev", "driver": "signal",
-                     "options": {"channels": [{"name": f"c{c}"} for c in range(n_channels)]}}],
+        "devices": [
+            {
+                "name": "dev",
+                "driver": "signal",
+                "options": {"channels": [{"name": f"c{c}"} for c in range(n_channels)]},
+            }
+        ],
         "bindings": bindings,
     }
 
@@ -98,7 +114,8 @@ def run(quick: bool = False) -> dict[str, float | int]:
     f.apply(x.copy(), 0.001)
     reps = 2000 if quick else 20000
     result["filter_us_per_frame_90ch"] = round(
-        min(timeit.repeat(lambda: f.apply(x.copy(), 0.001), number=reps, repeat=3)) / reps * 1e6, 2)
+        min(timeit.repeat(lambda: f.apply(x.copy(), 0.001), number=reps, repeat=3)) / reps * 1e6, 2
+    )
 
     loop = FixedRateLoop(lambda now: None, 1000.0, spin_s=0.0002)
     loop.start()

@@ -8,6 +8,7 @@ periodic disconnects (the pump reconnects).
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import random
 from collections.abc import Sequence
@@ -107,7 +108,7 @@ def _value(ch: SignalChannel, t: float, rng: random.Random, data: _Csv | None) -
         keys = ch.keys
         span = keys[-1][0] - keys[0][0]
         tt = keys[0][0] + (t - keys[0][0]) % span
-        for (t0, v0), (t1, v1) in zip(keys, keys[1:]):
+        for (t0, v0), (t1, v1) in itertools.pairwise(keys):
             if t0 <= tt <= t1:
                 u = (tt - t0) / (t1 - t0)
                 return v0 + (v1 - v0) * u * u * (3 - 2 * u)
@@ -124,8 +125,12 @@ class SignalDriver(DriverBase):
     def __init__(self, name: str, options: SignalOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)
         self._specs = [
-            ChannelSpec(self.channel_id(c.name), c.unit, rate_hz=options.rate_hz,
-                        stale_after_s=max(0.1, 5.0 / options.rate_hz))
+            ChannelSpec(
+                self.channel_id(c.name),
+                c.unit,
+                rate_hz=options.rate_hz,
+                stale_after_s=max(0.1, 5.0 / options.rate_hz),
+            )
             for c in options.channels
         ]
         self._ids = [s.id for s in self._specs]
@@ -141,8 +146,10 @@ class SignalDriver(DriverBase):
     def open(self) -> None:
         if self.options.faults.fail_open:
             raise DriverError("injected: open fails")
-        self._csv = [_Csv(c.csv, c.column) if c.kind == "csv" and c.csv else None
-                     for c in self.options.channels]
+        self._csv = [
+            _Csv(c.csv, c.column) if c.kind == "csv" and c.csv else None
+            for c in self.options.channels
+        ]
         self._t0 = self.clock.now()
         self._next = self._t0
         super().open()

@@ -52,7 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_devices)
 
     p = sub.add_parser("bench", help="run benchmarks; --json prints one JSON object")
-    p.add_argument("names", nargs="*", metavar="NAME", help=f"suites ({', '.join(registry.names('bench'))})")
+    p.add_argument(
+        "names", nargs="*", metavar="NAME", help=f"suites ({', '.join(registry.names('bench'))})"
+    )
     p.add_argument("--json", action="store_true")
     p.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     p.set_defaults(func=cmd_bench)
@@ -102,9 +104,11 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     cfg = load(args.config)
     sk = cfg.skeleton()
-    print(f"{cfg.source}: ok — rig {cfg.rig.name!r} ({sk.n_joints} joints, {sk.n_dofs} dofs), "
-          f"{len(cfg.devices)} devices, {len(cfg.bindings)} bindings, {len(cfg.outputs)} outputs"
-          + (f", sections: {', '.join(sorted(cfg.sections))}" if cfg.sections else ""))
+    print(
+        f"{cfg.source}: ok — rig {cfg.rig.name!r} ({sk.n_joints} joints, {sk.n_dofs} dofs), "
+        f"{len(cfg.devices)} devices, {len(cfg.bindings)} bindings, {len(cfg.outputs)} outputs"
+        + (f", sections: {', '.join(sorted(cfg.sections))}" if cfg.sections else "")
+    )
     return 0
 
 
@@ -154,7 +158,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     want_view = args.view or (not args.headless and _display_available())
-    status = StatusDisplay(daemon, args.status or cfg.daemon.status, interval_s=cfg.daemon.log_interval_s)
+    status = StatusDisplay(
+        daemon, args.status or cfg.daemon.status, interval_s=cfg.daemon.log_interval_s
+    )
     daemon.start()
     status.start()
     try:
@@ -172,9 +178,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(json.dumps(summary))
     else:
         s = summary["loop"]
-        print(f"stopped: {s['ticks']} ticks at {s['achieved_hz']} Hz, lateness p99 "
-              f"{s['lateness_us_p99']} µs, {s['overruns']} overruns; devices: "
-              + ", ".join(f"{d['name']} {d['health']} ({d['samples']} samples)" for d in summary["devices"]))
+        print(
+            f"stopped: {s['ticks']} ticks at {s['achieved_hz']} Hz, lateness p99 "
+            f"{s['lateness_us_p99']} µs, {s['overruns']} overruns; devices: "
+            + ", ".join(
+                f"{d['name']} {d['health']} ({d['samples']} samples)" for d in summary["devices"]
+            )
+        )
     return 0
 
 

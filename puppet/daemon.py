@@ -25,7 +25,9 @@ STATUS_PERIOD_S = 0.1
 
 
 class Daemon:
-    def __init__(self, config: Config, clock: Clock = MONOTONIC, *, rate_hz: float | None = None) -> None:
+    def __init__(
+        self, config: Config, clock: Clock = MONOTONIC, *, rate_hz: float | None = None
+    ) -> None:
         self.config = config
         self.clock = clock
         self.rate_hz = rate_hz or config.daemon.rate_hz
@@ -103,9 +105,14 @@ class Daemon:
                 driver = registry.load("driver", d.driver)(d.name, d.options, self.clock)
                 self._on_channels(driver.channels())
                 pump = DevicePump(
-                    driver, self.clock, driver_kind=d.driver, stale_after_s=d.stale_after_s,
-                    read_timeout_s=d.read_timeout_s, backoff_max_s=d.backoff_max_s,
-                    on_samples=self._on_samples, on_channels=self._on_channels,
+                    driver,
+                    self.clock,
+                    driver_kind=d.driver,
+                    stale_after_s=d.stale_after_s,
+                    read_timeout_s=d.read_timeout_s,
+                    backoff_max_s=d.backoff_max_s,
+                    on_samples=self._on_samples,
+                    on_channels=self._on_channels,
                 )
                 self.pumps.append(pump)
             for pump in self.pumps:
@@ -154,7 +161,9 @@ class Daemon:
             if stop is None:
                 time.sleep(remaining)
 
-    def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict[str, Any]:
+    def run(
+        self, duration_s: float | None = None, stop: threading.Event | None = None
+    ) -> dict[str, Any]:
         self.start()
         try:
             self.wait(duration_s, stop)
@@ -189,8 +198,14 @@ class Daemon:
         return {
             "loop": self.loop.stats.summary(),
             "devices": [
-                {"name": d.name, "driver": d.driver, "health": d.health.value, "samples": d.samples,
-                 "errors": d.errors, "reconnects": d.reconnects}
+                {
+                    "name": d.name,
+                    "driver": d.driver,
+                    "health": d.health.value,
+                    "samples": d.samples,
+                    "errors": d.errors,
+                    "reconnects": d.reconnects,
+                }
                 for d in (self.devices or tuple(p.status() for p in self.pumps))
             ],
             "sink_errors": dict(self.sink_errors),

@@ -64,7 +64,9 @@ class Pipeline:
         self.fk = ForwardKinematics(self.skeleton)
         self.channels = channels if channels is not None else ChannelTable()
         self.ik: IKStage | None = (
-            build_ik_stage(config.sections["ik"], self.skeleton) if "ik" in config.sections else None
+            build_ik_stage(config.sections["ik"], self.skeleton)
+            if "ik" in config.sections
+            else None
         )
         self.layers: list[Layer] = []
         sk = self.skeleton
@@ -96,8 +98,15 @@ class Pipeline:
         self.ik_report: Any = None
         self.devices: Sequence[DeviceStatus] = ()
         self._events: list[Event] = []
-        self.tick = Tick(0, 0.0, self.pose.q, self.pose.world, self.mapping.values,
-                         self._frame[:0], self._fresh[:0])
+        self.tick = Tick(
+            0,
+            0.0,
+            self.pose.q,
+            self.pose.world,
+            self.mapping.values,
+            self._frame[:0],
+            self._fresh[:0],
+        )
         self.fk.compute(self.pose)
 
     def add_layer(self, layer: Layer) -> None:

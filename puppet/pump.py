@@ -77,8 +77,17 @@ class DevicePump:
             self._rate_mark = (now, self.samples)
         if self._health is Health.OK and now - self._last_sample > self.stale_after_s:
             self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
-        return DeviceStatus(self.name, self.kind, self._health, self._since, self._detail,
-                            self.samples, self.errors, self.reconnects, self._rate)
+        return DeviceStatus(
+            self.name,
+            self.kind,
+            self._health,
+            self._since,
+            self._detail,
+            self.samples,
+            self.errors,
+            self.reconnects,
+            self._rate,
+        )
 
     # -- reader thread --------------------------------------------------------
 
@@ -100,8 +109,10 @@ class DevicePump:
                 self.driver.open()
             except Exception as exc:  # any failure to open: offline, retry
                 self.errors += 1
-                self._set(Health.FAULT if isinstance(exc, DeviceFault) else Health.OFFLINE,
-                          f"open failed: {exc}")
+                self._set(
+                    Health.FAULT if isinstance(exc, DeviceFault) else Health.OFFLINE,
+                    f"open failed: {exc}",
+                )
                 self._safe_close()
                 if self._stop.wait(backoff):
                     break

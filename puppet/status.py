@@ -22,13 +22,14 @@ def _bar(value: float, lo: float, hi: float, width: int = 20) -> str:
     if not math.isfinite(lo) or not math.isfinite(hi) or hi <= lo:
         lo, hi = -math.pi, math.pi
     u = min(max((value - lo) / (hi - lo), 0.0), 1.0)
-    pos = int(round(u * (width - 1)))
+    pos = round(u * (width - 1))
     return "".join("█" if i == pos else "·" for i in range(width))
 
 
 class StatusDisplay:
-    def __init__(self, daemon: Any, mode: str = "auto", out: TextIO | None = None,
-                 interval_s: float = 2.0) -> None:
+    def __init__(
+        self, daemon: Any, mode: str = "auto", out: TextIO | None = None, interval_s: float = 2.0
+    ) -> None:
         self.daemon = daemon
         self.out = out or sys.stdout
         if mode == "auto":
@@ -78,8 +79,10 @@ class StatusDisplay:
             names = d.pipeline.mapping.names[:4]
             vals = d.pipeline.mapping.out[:4]
             moved = " ".join(f"{n}={v:+.1f}" for n, v in zip(names, vals))
-        return (f"[{elapsed:7.1f}s] loop {s['achieved_hz']:.0f}/{s['rate_hz']:.0f} Hz "
-                f"late p99 {s['lateness_us_p99']:.0f}µs overruns {s['overruns']} | {devs} | {moved}")
+        return (
+            f"[{elapsed:7.1f}s] loop {s['achieved_hz']:.0f}/{s['rate_hz']:.0f} Hz "
+            f"late p99 {s['lateness_us_p99']:.0f}µs overruns {s['overruns']} | {devs} | {moved}"
+        )
 
     def screen(self) -> str:
         d = self.daemon
@@ -90,18 +93,23 @@ class StatusDisplay:
             f"loop {s['achieved_hz']:.0f}/{s['rate_hz']:.0f} Hz  tick p50 {s['tick_us_p50']:.0f} µs  "
             f"lateness p50 {s['lateness_us_p50']:.0f} / p99 {s['lateness_us_p99']:.0f} / "
             f"max {s['lateness_us_max']:.0f} µs  overruns {s['overruns']}",
-            "stages µs p50: " + "  ".join(
-                f"{k[:-8]} {v:.0f}" for k, v in s.items()
-                if k.endswith("_us_p50") and not k.startswith(("tick", "lateness"))),
+            "stages µs p50: "
+            + "  ".join(
+                f"{k[:-8]} {v:.0f}"
+                for k, v in s.items()
+                if k.endswith("_us_p50") and not k.startswith(("tick", "lateness"))
+            ),
             "",
             "\x1b[1mdevices\x1b[0m",
         ]
         now = d.clock.now()
         for x in d.devices:
             c = _COLOURS[x.health]
-            rows.append(f"  \x1b[{c}m{x.health.value:<8}\x1b[0m {x.name:<12} {x.driver:<10} "
-                        f"{x.rate_hz:7.0f} Hz  samples {x.samples:<9} errors {x.errors:<5} "
-                        f"reconnects {x.reconnects:<4} {now - x.since:6.1f}s  {x.detail[:40]}")
+            rows.append(
+                f"  \x1b[{c}m{x.health.value:<8}\x1b[0m {x.name:<12} {x.driver:<10} "
+                f"{x.rate_hz:7.0f} Hz  samples {x.samples:<9} errors {x.errors:<5} "
+                f"reconnects {x.reconnects:<4} {now - x.since:6.1f}s  {x.detail[:40]}"
+            )
         rows += ["", "\x1b[1mbindings\x1b[0m"]
         m = d.pipeline.mapping
         for i, name in enumerate(m.names[:16]):

@@ -23,7 +23,15 @@ from puppet.errors import ConfigError, RegistryError
 from puppet.rig.skeleton import JointKind, JointSpec, Skeleton
 
 CORE_SECTIONS = ("daemon", "rig", "mocks", "devices", "bindings", "outputs")
-DEVICE_KEYS = ("name", "driver", "options", "enabled", "stale_after_s", "read_timeout_s", "backoff_max_s")
+DEVICE_KEYS = (
+    "name",
+    "driver",
+    "options",
+    "enabled",
+    "stale_after_s",
+    "read_timeout_s",
+    "backoff_max_s",
+)
 
 
 def default_config_path() -> Path:
@@ -60,12 +68,18 @@ def from_dict(data: dict[str, Any], source: Path) -> Config:
         raise rig_where.key("joints").error("at least one joint", "none")
     skeleton = build_skeleton(rig, rig_where)
 
-    mocks = tuple(_named(MockConfig, t, where.key("mocks").index(i), "mockserver", "kind")
-                  for i, t in enumerate(_array(data, "mocks", where)))
-    devices = tuple(_device(t, where.key("devices").index(i))
-                    for i, t in enumerate(_array(data, "devices", where)))
-    outputs = tuple(_named(OutputConfig, t, where.key("outputs").index(i), "output", "kind")
-                    for i, t in enumerate(_array(data, "outputs", where)))
+    mocks = tuple(
+        _named(MockConfig, t, where.key("mocks").index(i), "mockserver", "kind")
+        for i, t in enumerate(_array(data, "mocks", where))
+    )
+    devices = tuple(
+        _device(t, where.key("devices").index(i))
+        for i, t in enumerate(_array(data, "devices", where))
+    )
+    outputs = tuple(
+        _named(OutputConfig, t, where.key("outputs").index(i), "output", "kind")
+        for i, t in enumerate(_array(data, "outputs", where))
+    )
     for group, key in ((mocks, "mocks"), (devices, "devices"), (outputs, "outputs")):
         _unique([m.name for m in group], where.key(key))
 
@@ -75,11 +89,15 @@ def from_dict(data: dict[str, Any], source: Path) -> Config:
             try:
                 parser = registry.load("section", name)
             except RegistryError as exc:
-                raise where.key(name).error("a section this installation supports", hint=str(exc)) from None
+                raise where.key(name).error(
+                    "a section this installation supports", hint=str(exc)
+                ) from None
             sections[name] = parser(data[name], where.key(name), skeleton)
 
-    bindings = tuple(parse(BindingConfig, t, where.key("bindings").index(i))
-                     for i, t in enumerate(_array(data, "bindings", where)))
+    bindings = tuple(
+        parse(BindingConfig, t, where.key("bindings").index(i))
+        for i, t in enumerate(_array(data, "bindings", where))
+    )
     _check_bindings(bindings, skeleton, devices, sections, where.key("bindings"))
     return Config(source, daemon, rig, mocks, devices, bindings, outputs, sections, data)
 
@@ -92,7 +110,9 @@ def _rig_table(table: Any, where: Where) -> tuple[dict[str, Any], Where]:
         return table, where
     extra = set(table) - {"file"}
     if extra:
-        raise where.key(sorted(extra)[0]).error("only 'file' when a rig file is included", "more keys")
+        raise where.key(sorted(extra)[0]).error(
+            "only 'file' when a rig file is included", "more keys"
+        )
     path = Path(table["file"]) if isinstance(table["file"], str) else None
     if path is None:
         raise where.key("file").error("a path (string)", table["file"])
@@ -103,35 +123,31 @@ def _rig_table(table: Any, where: Where) -> tuple[dict[str, Any], Where]:
 
 
 def build_skeleton(rig: RigConfig, where: Where) -> Skeleton:
-    specs = []
-    for i, j in enumerate(rig.joints):
-        deg = j.kind != "prismatic"
-        conv = math.radians if deg else float
-        kind = JointKind(j.kind)
-        n_trans = 3 if kind is JointKind.FREE else 0
-
-        def convert(values: tuple[float, ...], n_trans: int = n_trans) -> tuple[float, ...]:
-            # free joints: the first three dofs are translations (metres)
-            return tuple(v if k < n_trans else conv(v) for k, v in enumerate(values))
-
-        limits = tuple(
-            (lo, hi) if k < n_trans else (conv(lo), conv(hi)) for k, (lo, hi) in enumerate(j.limits)
-        )
-        specs.append(JointSpec(
-            name=j.name,
-            parent=j.parent or None,
-            offset=j.offset,
-            kind=kind,
-            axis=j.axis,
-            order=j.order,
-            limits=limits,
-            rest=convert(j.rest),
-        ))
-        del i
+    """Joint configs (degrees) → the immutable Skeleton (radians)."""
     try:
-        return Skeleton(specs)
+        return Skeleton([_joint_spec(j) for j in rig.joints])
     except ValueError as exc:
         raise where.key("joints").error("a valid joint tree", hint=str(exc)) from None
+
+
+def _joint_spec(j: JointConfig) -> JointSpec:
+    kind = JointKind(j.kind)
+    # Translations (prismatic, a free joint's first three dofs) stay in metres.
+    n_trans = {JointKind.FREE: 3, JointKind.PRISMATIC: 1}.get(kind, 0)
+
+    def internal(k: int, v: float) -> float:
+        return v if k < n_trans else math.radians(v)
+
+    return JointSpec(
+        name=j.name,
+        parent=j.parent or None,
+        offset=j.offset,
+        kind=kind,
+        axis=j.axis,
+        order=j.order,
+        limits=tuple((internal(k, lo), internal(k, hi)) for k, (lo, hi) in enumerate(j.limits)),
+        rest=tuple(internal(k, v) for k, v in enumerate(j.rest)),
+    )
 
 
 def _array(data: dict[str, Any], key: str, where: Where) -> list[Any]:
@@ -196,8 +212,9 @@ def _device(table: Any, where: Where) -> DeviceConfig:
     options = _options(cls, table.get("options", {}), where.key("options"))
     rest = {k: v for k, v in table.items() if k not in ("name", "driver", "options")}
     for key in ("stale_after_s", "read_timeout_s", "backoff_max_s"):
-        if key in rest and (isinstance(rest[key], bool) or not isinstance(rest[key], int | float)
-                            or rest[key] <= 0):
+        if key in rest and (
+            isinstance(rest[key], bool) or not isinstance(rest[key], int | float) or rest[key] <= 0
+        ):
             raise where.key(key).error("a positive number of seconds", rest[key])
     if "enabled" in rest and not isinstance(rest["enabled"], bool):
         raise where.key("enabled").error("true or false", rest["enabled"])
@@ -222,11 +239,17 @@ def _check_bindings(
         w = where.index(i)
         if b.target not in targets:
             raise w.key("target").error(
-                "a joint degree of freedom or IK target coordinate", b.target, suggest(b.target, targets)
+                "a joint degree of freedom or IK target coordinate",
+                b.target,
+                suggest(b.target, targets),
             )
         for k, src in enumerate(b.sources):
             device = src.channel.split("/", 1)[0]
             if "/" not in src.channel or device not in device_names:
                 key = w.key("channel") if b.channel else w.key("inputs").index(k).key("channel")
-                hint = suggest(device, device_names) or f"devices: {', '.join(device_names) or 'none'}"
-                raise key.error("a channel '<device>/<name>' of a configured device", src.channel, hint)
+                hint = (
+                    suggest(device, device_names) or f"devices: {', '.join(device_names) or 'none'}"
+                )
+                raise key.error(
+                    "a channel '<device>/<name>' of a configured device", src.channel, hint
+                )

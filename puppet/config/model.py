@@ -17,7 +17,9 @@ class DaemonConfig:
     rate_hz: float = opt(250.0, min=1.0, max=10_000.0, doc="loop rate")
     status: DaemonStatus = "auto"
     log_interval_s: float = opt(2.0, min=0.1, doc="period of plain status lines")
-    spin_s: float = opt(0.0002, min=0.0, max=0.01, doc="busy-wait before each tick (sleep-then-spin)")
+    spin_s: float = opt(
+        0.0002, min=0.0, max=0.01, doc="busy-wait before each tick (sleep-then-spin)"
+    )
     key_channels: tuple[str, ...] = ()  # shown in the status display; empty = the bound ones
 
 
@@ -39,7 +41,11 @@ class JointConfig:
             raise where.key("axis").error("a non-zero axis", list(self.axis))
         for i, (lo, hi) in enumerate(self.limits):
             if lo > hi:
-                raise where.key("limits").index(i).error("[lower, upper] with lower ≤ upper", [lo, hi])
+                raise (
+                    where.key("limits")
+                    .index(i)
+                    .error("[lower, upper] with lower ≤ upper", [lo, hi])
+                )
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,9 @@ class CalibrateConfig:
         if self.in_min == self.in_max:
             raise where.key("in_max").error("a value different from in_min", self.in_max)
         c = self.center
-        if c is not None and not (min(self.in_min, self.in_max) <= c <= max(self.in_min, self.in_max)):
+        if c is not None and not (
+            min(self.in_min, self.in_max) <= c <= max(self.in_min, self.in_max)
+        ):
             raise where.key("center").error("a value between in_min and in_max", c)
 
 
@@ -153,7 +161,9 @@ class BindingConfig:
 
     def check(self, where: Where) -> None:
         if bool(self.channel) == bool(self.inputs):
-            raise where.error("exactly one of 'channel' or 'inputs'", "both" if self.channel else "neither")
+            raise where.error(
+                "exactly one of 'channel' or 'inputs'", "both" if self.channel else "neither"
+            )
         if self.clamp and self.clamp[0] > self.clamp[1]:
             raise where.key("clamp").error("[lower, upper] with lower ≤ upper", list(self.clamp))
 

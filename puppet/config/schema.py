@@ -68,7 +68,9 @@ def suggest(name: str, known: typing.Iterable[str]) -> str:
     return f"did you mean {close[0]!r}?" if close else ""
 
 
-def reject_unknown(data: typing.Mapping[str, Any], known: typing.Collection[str], where: Where) -> None:
+def reject_unknown(
+    data: typing.Mapping[str, Any], known: typing.Collection[str], where: Where
+) -> None:
     for key in data:
         if key not in known:
             hint = suggest(key, known)
@@ -166,9 +168,9 @@ def convert(tp: Any, value: Any, where: Where) -> Any:
         try:
             return tp(value)
         except ValueError:
-            choices = [str(m.value) for m in tp]
+            names = [str(m.value) for m in tp]
             raise where.error(
-                "one of " + ", ".join(repr(c) for c in choices), value, suggest(str(value), choices)
+                "one of " + ", ".join(repr(c) for c in names), value, suggest(str(value), names)
             ) from None
     if tp is bool:
         if isinstance(value, bool):
@@ -209,8 +211,13 @@ def _describe(tp: Any) -> str:
         return "a table"
     if dataclasses.is_dataclass(tp):
         return f"a table ({tp.__name__})"  # type: ignore[union-attr]
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string",
-            Path: "a path (string)"}.get(tp, getattr(tp, "__name__", str(tp)))
+    return {
+        bool: "true or false",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        Path: "a path (string)",
+    }.get(tp, getattr(tp, "__name__", str(tp)))
 
 
 def _kind(value: Any) -> str:

@@ -47,16 +47,21 @@ class Mapping:
             return np.array([f(b) for b in bindings], dtype=float)
 
         # Factor from the binding's unit to internal units (radians, metres).
-        self.to_internal = np.array([
-            math.pi / 180.0 if rot and b.unit in ("", "deg") else 1.0
-            for b, rot in zip(bindings, rotational)
-        ])
+        self.to_internal = np.array(
+            [
+                math.pi / 180.0 if rot and b.unit in ("", "deg") else 1.0
+                for b, rot in zip(bindings, rotational)
+            ]
+        )
         cal = [b.calibrate for b in bindings]
         self.in_min = np.array([c.in_min if c else -1.0 for c in cal])
         self.in_max = np.array([c.in_max if c else 1.0 for c in cal])
-        self.center = np.array([
-            (c.center if c.center is not None else (c.in_min + c.in_max) / 2) if c else 0.0 for c in cal
-        ])
+        self.center = np.array(
+            [
+                (c.center if c.center is not None else (c.in_min + c.in_max) / 2) if c else 0.0
+                for c in cal
+            ]
+        )
         # A descending input range (in_min > in_max) works: normalise by sign.
         self._flip = np.where(self.in_min > self.in_max, -1.0, 1.0)
         lo_in = np.minimum(self.in_min, self.in_max)
@@ -66,9 +71,12 @@ class Mapping:
         self.out_max = np.array([c.out_max if c else 1.0 for c in cal])
         self.dead = col(lambda b: min(b.deadband, 0.999))
         self.sign = col(lambda b: -1.0 if b.invert else 1.0) * self._flip
-        self.expo_amount = col(lambda b: b.curve.amount if b.curve and b.curve.kind == "expo" else 0.0)
+        self.expo_amount = col(
+            lambda b: b.curve.amount if b.curve and b.curve.kind == "expo" else 0.0
+        )
         self.power_idx = np.array(
-            [i for i, b in enumerate(bindings) if b.curve and b.curve.kind == "power"], dtype=np.intp
+            [i for i, b in enumerate(bindings) if b.curve and b.curve.kind == "power"],
+            dtype=np.intp,
         )
         self.power_exp = np.array([bindings[i].curve.exponent for i in self.power_idx])  # type: ignore[union-attr]
         self.rate_idx = np.array([i for i, b in enumerate(bindings) if b.rate], dtype=np.intp)
@@ -82,10 +90,15 @@ class Mapping:
         self.filters: list[Filter] = _build_filters(bindings)
         self.hold_s = col(lambda b: b.stale.hold_s)
         self.ease_s = col(lambda b: max(b.stale.ease_s, 1e-9))
-        rest_user = np.array(rest_values, dtype=float) / np.where(self.to_internal == 0, 1, self.to_internal)
-        self.rest = np.array([
-            b.stale.rest if b.stale.rest is not None else rest_user[i] for i, b in enumerate(bindings)
-        ])
+        rest_user = np.array(rest_values, dtype=float) / np.where(
+            self.to_internal == 0, 1, self.to_internal
+        )
+        self.rest = np.array(
+            [
+                b.stale.rest if b.stale.rest is not None else rest_user[i]
+                for i, b in enumerate(bindings)
+            ]
+        )
         self.stale_since = np.full(n, math.nan)
         self.held = np.zeros(n)
         self.out = np.zeros(n)  # last output, user units
@@ -147,8 +160,14 @@ def _build_filters(bindings: Sequence[BindingConfig]) -> list[Filter]:
         idx = np.array(members, dtype=np.intp)
         s = [bindings[i].smoothing for i in members]
         if kind == "one_euro":
-            filters.append(OneEuro(idx, np.array([c.min_cutoff for c in s]),
-                                   np.array([c.beta for c in s]), np.array([c.d_cutoff for c in s])))
+            filters.append(
+                OneEuro(
+                    idx,
+                    np.array([c.min_cutoff for c in s]),
+                    np.array([c.beta for c in s]),
+                    np.array([c.d_cutoff for c in s]),
+                )
+            )
         elif kind == "ema":
             filters.append(Ema(idx, np.array([c.alpha for c in s])))
         elif kind == "slew":

@@ -52,7 +52,9 @@ class Filter:
 
 
 class OneEuro(Filter):
-    def __init__(self, idx: np.ndarray, min_cutoff: np.ndarray, beta: np.ndarray, d_cutoff: np.ndarray) -> None:
+    def __init__(
+        self, idx: np.ndarray, min_cutoff: np.ndarray, beta: np.ndarray, d_cutoff: np.ndarray
+    ) -> None:
         super().__init__(idx)
         self.min_cutoff = min_cutoff
         self.beta = beta

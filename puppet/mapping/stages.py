@@ -23,7 +23,9 @@ def weighted_sum(
     return np.bincount(owner, weights=channels[src] * weight, minlength=n)
 
 
-def normalise(x: np.ndarray, in_min: np.ndarray, center: np.ndarray, in_max: np.ndarray) -> np.ndarray:
+def normalise(
+    x: np.ndarray, in_min: np.ndarray, center: np.ndarray, in_max: np.ndarray
+) -> np.ndarray:
     """Device range → −1..1, piecewise linear through the centre, clipped."""
     lo = (x - center) / (center - in_min)
     hi = (x - center) / (in_max - center)
@@ -57,7 +59,12 @@ def scale(x: np.ndarray, out_min: np.ndarray, out_max: np.ndarray) -> np.ndarray
 
 
 def rate(
-    position: np.ndarray, x: np.ndarray, speed: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float
+    position: np.ndarray,
+    x: np.ndarray,
+    speed: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    dt: float,
 ) -> None:
     """Rate mode: integrate ``x·speed`` into ``position`` (in place), bounded."""
     position += x * speed * dt

@@ -106,7 +106,9 @@ class Skeleton:
             if j.limits and len(j.limits) != len(dofs):
                 raise ValueError(f"joint {j.name!r}: {len(dofs)} dofs but {len(j.limits)} limits")
             if j.rest and len(j.rest) != len(dofs):
-                raise ValueError(f"joint {j.name!r}: {len(dofs)} dofs but {len(j.rest)} rest values")
+                raise ValueError(
+                    f"joint {j.name!r}: {len(dofs)} dofs but {len(j.rest)} rest values"
+                )
             for k, (name, kind, axis) in enumerate(dofs):
                 dof_names.append(name)
                 dof_joint.append(ji)
@@ -139,8 +141,17 @@ class Skeleton:
         self.children: tuple[tuple[int, ...], ...] = tuple(
             tuple(int(c) for c in np.flatnonzero(self.parents == i)) for i in range(len(ordered))
         )
-        for arr in (self.parents, self.offsets, self.dof_joint, self.dof_kind, self.dof_axis,
-                    self.lower, self.upper, self.rest_q, self.depth):
+        for arr in (
+            self.parents,
+            self.offsets,
+            self.dof_joint,
+            self.dof_kind,
+            self.dof_axis,
+            self.lower,
+            self.upper,
+            self.rest_q,
+            self.depth,
+        ):
             arr.setflags(write=False)
 
     @property

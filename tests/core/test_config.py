@@ -54,7 +54,9 @@ def test_minimal_config_loads(tmp_path: Path) -> None:
     cfg = load(write(tmp_path, RIG + DEVICE + '[[bindings]]\ntarget = "arm"\nchannel = "sig/a"\n'))
     assert cfg.bindings[0].target == "arm"
     sk = cfg.skeleton()
-    assert sk.upper[sk.dof_index["arm"]] == pytest.approx(3.14159265 / 2)  # degrees in, radians inside
+    assert sk.upper[sk.dof_index["arm"]] == pytest.approx(
+        3.14159265 / 2
+    )  # degrees in, radians inside
 
 
 def test_unknown_top_level_key_suggests(tmp_path: Path) -> None:
@@ -63,7 +65,9 @@ def test_unknown_top_level_key_suggests(tmp_path: Path) -> None:
 
 
 def test_unknown_binding_key_names_path(tmp_path: Path) -> None:
-    msg = error_of(tmp_path, RIG + DEVICE + '[[bindings]]\ntarget = "arm"\nchannel = "sig/a"\ndeadbnd = 0.1\n')
+    msg = error_of(
+        tmp_path, RIG + DEVICE + '[[bindings]]\ntarget = "arm"\nchannel = "sig/a"\ndeadbnd = 0.1\n'
+    )
     assert "bindings[0].deadbnd" in msg and "did you mean 'deadband'" in msg
 
 

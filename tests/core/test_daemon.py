@@ -122,8 +122,20 @@ def test_failing_device_goes_offline_and_the_rest_keep_running(tmp_path: Path) -
 @pytest.mark.slow
 def test_cli_run_prints_json_stats() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "puppet.cli", "run", "--duration", "1.5", "--status", "log", "--json"],
-        capture_output=True, text=True, timeout=60,
+        [
+            sys.executable,
+            "-m",
+            "puppet.cli",
+            "run",
+            "--duration",
+            "1.5",
+            "--status",
+            "log",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout.strip().splitlines()[-1])
@@ -132,27 +144,37 @@ def test_cli_run_prints_json_stats() -> None:
 
 
 def test_cli_check_exit_codes(tmp_path: Path) -> None:
-    ok = subprocess.run([sys.executable, "-m", "puppet.cli", "check"], capture_output=True, text=True)
+    ok = subprocess.run(
+        [sys.executable, "-m", "puppet.cli", "check"], capture_output=True, text=True
+    )
     assert ok.returncode == 0 and "ok" in ok.stdout
     bad = tmp_path / "bad.toml"
     bad.write_text("[daemon]\nrate = 5\n[[rig.joints]]\nname = 'r'\n")
-    res = subprocess.run([sys.executable, "-m", "puppet.cli", "check", str(bad)], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "puppet.cli", "check", str(bad)], capture_output=True, text=True
+    )
     assert res.returncode == 2
     assert "bad.toml: daemon.rate" in res.stderr and "did you mean 'rate_hz'" in res.stderr
 
 
 def test_cli_version_and_help() -> None:
-    res = subprocess.run([sys.executable, "-m", "puppet.cli", "--version"], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "puppet.cli", "--version"], capture_output=True, text=True
+    )
     assert res.returncode == 0 and res.stdout.startswith("puppet ")
-    res = subprocess.run([sys.executable, "-m", "puppet.cli", "--help"], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "puppet.cli", "--help"], capture_output=True, text=True
+    )
     assert res.returncode == 0
     for cmd in ("run", "check", "devices", "bench"):
         assert cmd in res.stdout
 
 
 def test_import_puppet_never_imports_drivers_or_mocks() -> None:
-    code = ("import sys, puppet, puppet.cli, puppet.daemon, puppet.config;"
-            "bad=[m for m in sys.modules if m.split('.')[0] in ('drivers','mocks')];"
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, puppet, puppet.cli, puppet.daemon, puppet.config;"
+        "bad=[m for m in sys.modules if m.split('.')[0] in ('drivers','mocks')];"
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout

@@ -14,13 +14,21 @@ from puppet.rig import ForwardKinematics, JointKind, JointSpec, Pose, Skeleton
 
 
 def arm() -> Skeleton:
-    return Skeleton([
-        JointSpec("root", None, kind=JointKind.FREE),
-        JointSpec("shoulder", "root", (0, 1, 0), JointKind.HINGE, axis=(0, 0, 1)),
-        JointSpec("elbow", "shoulder", (1, 0, 0), JointKind.HINGE, axis=(0, 0, 1),
-                  limits=((0.0, math.radians(150)),)),
-        JointSpec("hand", "elbow", (1, 0, 0)),
-    ])
+    return Skeleton(
+        [
+            JointSpec("root", None, kind=JointKind.FREE),
+            JointSpec("shoulder", "root", (0, 1, 0), JointKind.HINGE, axis=(0, 0, 1)),
+            JointSpec(
+                "elbow",
+                "shoulder",
+                (1, 0, 0),
+                JointKind.HINGE,
+                axis=(0, 0, 1),
+                limits=((0.0, math.radians(150)),),
+            ),
+            JointSpec("hand", "elbow", (1, 0, 0)),
+        ]
+    )
 
 
 def solve(sk: Skeleton, **values: float) -> Pose:
@@ -50,15 +58,18 @@ def test_free_root_translates_and_rotates() -> None:
 
 
 def test_ball_order_is_left_to_right() -> None:
-    sk = Skeleton([JointSpec("r", None, kind=JointKind.BALL, order="zxy"),
-                   JointSpec("t", "r", (0, 0, 1))])
+    sk = Skeleton(
+        [JointSpec("r", None, kind=JointKind.BALL, order="zxy"), JointSpec("t", "r", (0, 0, 1))]
+    )
     pose = solve(sk, r__z=0.4, r__x=0.5, r__y=0.6)
 
     def rot(axis: str, t: float) -> np.ndarray:
         c, s = math.cos(t), math.sin(t)
-        return {"x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
-                "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-                "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+        return {
+            "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+            "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+        }[axis]
 
     expected = rot("z", 0.4) @ rot("x", 0.5) @ rot("y", 0.6) @ np.array([0, 0, 1.0])
     assert np.allclose(pose.position("t"), expected)

@@ -9,7 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from puppet.config.model import BindingConfig, CalibrateConfig, RateConfig, SmoothingConfig, StaleConfig
+from puppet.config.model import (
+    BindingConfig,
+    CalibrateConfig,
+    RateConfig,
+    SmoothingConfig,
+    StaleConfig,
+)
 from puppet.mapping import Mapping, stages
 from puppet.mapping.smoothing import Ema, OneEuro, Slew, Spring
 
@@ -58,14 +64,20 @@ def test_power_keeps_sign_and_range(x: np.ndarray, e: float) -> None:
 
 @given(
     arrays(np.float64, 8, elements=st.floats(-1e4, 1e4)),
-    st.floats(-100, 0), st.floats(0.001, 100), st.floats(-50, 50), st.floats(1, 90),
+    st.floats(-100, 0),
+    st.floats(0.001, 100),
+    st.floats(-50, 50),
+    st.floats(1, 90),
 )
 def test_calibrated_output_stays_in_output_range(x, in_min, span, out_min, out_span) -> None:  # type: ignore[no-untyped-def]
     in_max = in_min + span
     n = len(x)
     centre = np.full(n, in_min + span * 0.3)
-    y = stages.scale(stages.normalise(x, np.full(n, in_min), centre, np.full(n, in_max)),
-                     np.full(n, out_min), np.full(n, out_min + out_span))
+    y = stages.scale(
+        stages.normalise(x, np.full(n, in_min), centre, np.full(n, in_max)),
+        np.full(n, out_min),
+        np.full(n, out_min + out_span),
+    )
     assert np.all(y >= out_min - 1e-9) and np.all(y <= out_min + out_span + 1e-9)
 
 
@@ -76,7 +88,9 @@ def test_calibrate_maps_centre_to_middle() -> None:
     assert y[3] == -(512 - 300) / 512
 
 
-@given(st.lists(unit, min_size=1, max_size=200), st.floats(1, 500), st.floats(-90, 0), st.floats(0, 90))
+@given(
+    st.lists(unit, min_size=1, max_size=200), st.floats(1, 500), st.floats(-90, 0), st.floats(0, 90)
+)
 def test_rate_mode_stays_bounded(xs: list[float], speed: float, lo: float, hi: float) -> None:
     pos = np.zeros(1)
     for x in xs:
@@ -107,16 +121,23 @@ idx = np.array([0])
 @settings(max_examples=50)
 def test_filters_stay_within_input_hull(xs: list[float]) -> None:
     a = np.array(xs)
-    for f in (OneEuro(idx, np.array([1.0]), np.array([0.5]), np.array([1.0])), Ema(idx, np.array([0.3])),
-              Slew(idx, np.array([100.0]))):
+    for f in (
+        OneEuro(idx, np.array([1.0]), np.array([0.5]), np.array([1.0])),
+        Ema(idx, np.array([0.3])),
+        Slew(idx, np.array([100.0])),
+    ):
         y = _run(f, a)
         assert np.all(y >= a.min() - 1e-9) and np.all(y <= a.max() + 1e-9)
 
 
 def test_filters_converge_to_a_constant() -> None:
     a = np.concatenate([np.zeros(1), np.ones(2000)])
-    for f in (OneEuro(idx, np.array([1.0]), np.array([0.0]), np.array([1.0])), Ema(idx, np.array([0.1])),
-              Slew(idx, np.array([10.0])), Spring(idx, np.array([4.0]))):
+    for f in (
+        OneEuro(idx, np.array([1.0]), np.array([0.0]), np.array([1.0])),
+        Ema(idx, np.array([0.1])),
+        Slew(idx, np.array([10.0])),
+        Spring(idx, np.array([4.0])),
+    ):
         y = _run(f, a)
         assert abs(y[-1] - 1.0) < 1e-3, type(f).__name__
 
@@ -128,7 +149,9 @@ def test_spring_is_critically_damped_no_overshoot() -> None:
 
 
 def test_slew_limits_rate() -> None:
-    y = _run(Slew(idx, np.array([50.0])), np.concatenate([np.zeros(1), np.full(100, 10.0)]), dt=0.01)
+    y = _run(
+        Slew(idx, np.array([50.0])), np.concatenate([np.zeros(1), np.full(100, 10.0)]), dt=0.01
+    )
     assert np.max(np.diff(y)) <= 50.0 * 0.01 + 1e-12
 
 
@@ -148,15 +171,20 @@ def make_mapping(**kw) -> Mapping:  # type: ignore[no-untyped-def]
 def test_binding_weighted_sum_and_units() -> None:
     from puppet.config.model import InputConfig
 
-    m = make_mapping(inputs=(InputConfig("a", 0.5), InputConfig("b", 0.5)),
-                     calibrate=CalibrateConfig(-1, 1, None, -90, 90))
+    m = make_mapping(
+        inputs=(InputConfig("a", 0.5), InputConfig("b", 0.5)),
+        calibrate=CalibrateConfig(-1, 1, None, -90, 90),
+    )
     out = m.step(np.array([1.0, 0.0]), np.array([True, True]), 0.0, 0.01)
     assert math.isclose(m.out[0], 45.0) and math.isclose(out[0], math.pi / 4)
 
 
 def test_stale_channel_holds_then_eases_to_rest() -> None:
-    m = make_mapping(channel="a", stale=StaleConfig(hold_s=0.5, ease_s=1.0, rest=0.0),
-                     calibrate=CalibrateConfig(-1, 1, None, -90, 90))
+    m = make_mapping(
+        channel="a",
+        stale=StaleConfig(hold_s=0.5, ease_s=1.0, rest=0.0),
+        calibrate=CalibrateConfig(-1, 1, None, -90, 90),
+    )
     fresh, stale = np.array([True, True]), np.array([False, True])
     m.step(np.array([1.0, 0]), fresh, 0.0, 0.01)
     assert m.out[0] == 90.0
@@ -173,8 +201,9 @@ def test_stale_channel_holds_then_eases_to_rest() -> None:
 
 
 def test_rate_binding_integrates_and_clamps() -> None:
-    m = make_mapping(channel="a", rate=RateConfig(speed=100.0, min=-10.0, max=30.0),
-                     smoothing=SmoothingConfig())
+    m = make_mapping(
+        channel="a", rate=RateConfig(speed=100.0, min=-10.0, max=30.0), smoothing=SmoothingConfig()
+    )
     for i in range(100):
         m.step(np.array([1.0, 0]), np.array([True, True]), i * 0.01, 0.01)
     assert m.out[0] == 30.0

@@ -62,8 +62,15 @@ def make(driver: Scripted, **kw) -> tuple[DevicePump, list[Sample]]:  # type: ig
         with lock:
             got.extend(samples)
 
-    pump = DevicePump(driver, MONOTONIC, stale_after_s=0.1, backoff_initial_s=0.01,
-                      backoff_max_s=0.05, on_samples=on, **kw)
+    pump = DevicePump(
+        driver,
+        MONOTONIC,
+        stale_after_s=0.1,
+        backoff_initial_s=0.01,
+        backoff_max_s=0.05,
+        on_samples=on,
+        **kw,
+    )
     return pump, got
 
 
