@@ -21,3 +21,11 @@ def shared_data() -> Path:
     if not path.exists():
         pytest.skip("../shared/data is not present")
     return path
+
+
+# A shared 2-core machine makes wall-clock deadlines flaky; hypothesis still
+# shrinks failures, it just does not time individual examples.
+from hypothesis import settings as _settings  # noqa: E402
+
+_settings.register_profile("puppet", deadline=None)
+_settings.load_profile("puppet")

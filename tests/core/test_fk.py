@@ -13,6 +13,9 @@ from puppet.config import load
 from puppet.rig import ForwardKinematics, JointKind, JointSpec, Pose, Skeleton
 
 
+DEMO = load().skeleton()
+
+
 def arm() -> Skeleton:
     return Skeleton(
         [
@@ -78,7 +81,7 @@ def test_ball_order_is_left_to_right() -> None:
 @given(arrays(np.float64, 42, elements=st.floats(-20, 20)))
 @settings(max_examples=50)
 def test_demo_limits_never_exceeded(q: np.ndarray) -> None:
-    sk = load().skeleton()
+    sk = DEMO
     pose = Pose(sk)
     pose.q[:] = q
     sk.clamp(pose.q)
