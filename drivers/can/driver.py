@@ -39,6 +39,7 @@ class CanDriver(DriverBase):
     def __init__(self, name: str, options: CanOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)
         self._specs: list[FrameSpec] | None = None
+        self._channels: list[ChannelSpec] | None = None
         self._by_key: dict[tuple[int, bool], FrameSpec] = {}
         self._link: BusLink | None = None
         self._restart_times: collections.deque[float] = collections.deque()
@@ -82,10 +83,15 @@ class CanDriver(DriverBase):
         return specs
 
     def channels(self) -> Sequence[ChannelSpec]:
+        if self._channels is None:
+            self._channels = self._channel_specs()
+        return self._channels
+
+    def _channel_specs(self) -> list[ChannelSpec]:
         out = []
         for spec in self.specs():
             rate = 1.0 / spec.cycle_s if spec.cycle_s else None
-            stale = spec.cycle_s * self.options.stale_cycles if spec.cycle_s else DEFAULT_STALE_S
+            stale = self._stale_limit(spec) if spec.cycle_s else DEFAULT_STALE_S
             for cid, sig in zip(spec.channel_ids, spec.signals):
                 out.append(
                     ChannelSpec(
@@ -263,11 +269,14 @@ class CanDriver(DriverBase):
             return Health.OK, f"{errors} (last: {self._last_error})"
         return None
 
+    def _stale_limit(self, spec: FrameSpec) -> float:
+        cycle = spec.cycle_s or 0.0
+        return max(self.options.stale_cycles * cycle, self.options.min_stale_s)
+
     def _stale_messages(self, now: float) -> list[str]:
-        cycles = self.options.stale_cycles
         out = []
         for spec in self.specs():
-            if spec.cycle_s and now - spec.last_seen > cycles * spec.cycle_s:
+            if spec.cycle_s and now - spec.last_seen > self._stale_limit(spec):
                 out.append(f"{spec.name} (cycle {spec.cycle_s * 1000:g} ms)")
         return out
 

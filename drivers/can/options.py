@@ -84,6 +84,9 @@ class CanOptions:
     layout: tuple[InlineMessage, ...] = ()
     canopen: CanopenOptions | None = None
     stale_cycles: float = opt(5.0, min=1.0, doc="a message is stale after this many cycles")
+    min_stale_s: float = opt(
+        0.05, min=0.0, doc="floor on staleness: OS jitter exceeds a few cycles of a 1 kHz frame"
+    )
     max_bus_restarts: int = opt(5, min=0, doc="bus re-creations allowed per restart_window_s")
     restart_window_s: float = opt(30.0, min=0.1)
     error_hold_s: float = opt(1.0, min=0.0, doc="fault reported this long after an error frame")
@@ -92,15 +95,13 @@ class CanOptions:
     )
 
     def check(self, where: Where) -> None:
-        if not (self.dbc or self.layout or self.canopen):
-            raise where.error("at least one of dbc + messages, layout or canopen")
         if self.messages and self.dbc is None:
             raise where.key("messages").error("a dbc file to pick them from", found="no dbc")
+        if not (self.messages or self.layout or self.canopen):
+            raise where.error("at least one of dbc + messages, layout or canopen")
         if self.dbc is not None and not self.dbc.is_file():
             raise where.key("dbc").error("an existing DBC file", str(self.dbc))
         if self.canopen is not None and not self.canopen.eds.is_file():
             raise (
                 where.key("canopen").key("eds").error("an existing EDS file", str(self.canopen.eds))
             )
-        for i, msg in enumerate(self.layout):
-            msg.check(where.key("layout").index(i))

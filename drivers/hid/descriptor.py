@@ -468,8 +468,6 @@ class _Parser:
         elif tag == 9:
             g.report_count = item.data
         elif tag == 10:
-            if item.size:
-                raise DescriptorError(item.offset, "Push carries data")
             if len(self.stack) >= MAX_PUSH_DEPTH:
                 raise DescriptorError(item.offset, "Push nested too deep")
             self.stack.append(g.copy())

@@ -117,7 +117,11 @@ def load_descriptor_source(source: str) -> tuple[bytes, Recording | None]:
     Returns the descriptor and, for a recording, the recording (its reports).
     """
     p = Path(source)
-    if p.is_file():
+    try:
+        is_file = p.is_file()
+    except OSError:  # a long hex string is no file name
+        is_file = False
+    if is_file:
         data = p.read_bytes()
         try:
             text = data.decode("ascii")

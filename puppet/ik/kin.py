@@ -129,8 +129,10 @@ class RigKinematics:
         rots = [d for d in self.dofs[joint] if d.rotation]
         if not rots:
             return
-        if len(rots) == 3 and all(d.axis_id != GENERAL for d in rots) and (
-            len({d.axis_id for d in rots}) == 3
+        if (
+            len(rots) == 3
+            and all(d.axis_id != GENERAL for d in rots)
+            and (len({d.axis_id for d in rots}) == 3)
         ):
             order = "".join("xyz"[d.axis_id] for d in rots)
             angles = rot.euler_from_mat(r, order, tuple(q[d.index] for d in rots))

@@ -206,7 +206,9 @@ def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) ->
         second = (a + math.pi, math.pi - b, c + math.pi)
         if near is None:
             return first
-        return min((_wrap_near(first, near), _wrap_near(second, near)), key=lambda s: _dist(s, near))
+        return min(
+            (_wrap_near(first, near), _wrap_near(second, near)), key=lambda s: _dist(s, near)
+        )
     # Gimbal lock: only a ± c is determined; keep a where it was.
     a = near[0] if near is not None else 0.0
     ra = post_rotate(IDENTITY, i, a)

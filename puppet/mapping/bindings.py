@@ -104,26 +104,44 @@ class Mapping:
         self.out = np.zeros(n)  # last output, user units
         self.values = np.zeros(n)  # last output, internal units
         self.stale = np.zeros(n, dtype=bool)
+        # Stages no binding uses are skipped: identity parameters would give the
+        # same result, but every numpy call costs a microsecond or more.
+        self._single = len(self.src) == n and bool(np.all(self.weight == 1.0))
+        self._use_calibrate = any(c is not None for c in cal) or bool(np.any(self._flip < 0))
+        self._use_deadband = bool(np.any(self.dead > 0))
+        self._use_invert = bool(np.any(self.sign < 0))
+        self._use_expo = bool(np.any(self.expo_amount > 0))
+        self._use_clamp = bool(np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi)))
 
     def step(self, channels: np.ndarray, fresh: np.ndarray, now: float, dt: float) -> np.ndarray:
         """Map one frame; returns target values in internal units (a reused array)."""
         if self.n == 0:
             return self.values
-        x = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
-        x = stages.normalise(x, self.in_min, self.center, self.in_max)
-        x = stages.deadband(x, self.dead)
-        x = stages.invert(x, self.sign)
-        x = stages.expo(x, self.expo_amount)
+        if self._single:
+            x = channels[self.src]
+            stale = ~fresh[self.src]
+        else:
+            x = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
+            stale = np.bincount(self.owner, weights=~fresh[self.src], minlength=self.n) > 0
+        if self._use_calibrate:
+            x = stages.normalise(x, self.in_min, self.center, self.in_max)
+        if self._use_deadband:
+            x = stages.deadband(x, self.dead)
+        if self._use_invert:
+            x = stages.invert(x, self.sign)
+        if self._use_expo:
+            x = stages.expo(x, self.expo_amount)
         if len(self.power_idx):
             x[self.power_idx] = stages.power(x[self.power_idx], self.power_exp)
-        x = stages.scale(x, self.out_min, self.out_max)
-        stale = np.bincount(self.owner, weights=~fresh[self.src], minlength=self.n) > 0
+        if self._use_calibrate:
+            x = stages.scale(x, self.out_min, self.out_max)
         if len(self.rate_idx):
             # A stale stick stops the integrator instead of driving it.
             drive = np.where(stale[self.rate_idx], 0.0, x[self.rate_idx])
             stages.rate(self.rate_pos, drive, self.rate_speed, self.rate_lo, self.rate_hi, dt)
             x[self.rate_idx] = self.rate_pos
-        x = stages.clamp(x, self.clamp_lo, self.clamp_hi)
+        if self._use_clamp:
+            x = stages.clamp(x, self.clamp_lo, self.clamp_hi)
         if stale.any() or self.stale.any():
             x = self._stale(x, stale, now)
         for f in self.filters:

@@ -18,6 +18,7 @@ follow = "head"          # look at this joint (look_at becomes an offset)
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -53,7 +54,7 @@ class LightOptions:
 
 def _check_times(keys: Sequence[tuple[float, ...]], where: Where) -> None:
     times = [k[0] for k in keys]
-    if any(b <= a for a, b in zip(times, times[1:])):
+    if any(b <= a for a, b in itertools.pairwise(times)):
         raise where.error("keys with strictly increasing times", times)
 
 
@@ -146,7 +147,9 @@ def parse_view_section(table: dict[str, Any], where: Where, skeleton: Skeleton) 
     if section.path is not None and section.path.follow is not None:
         follow = section.path.follow
         if follow not in skeleton.index:
-            raise where.key("path").key("follow").error(
-                "a joint of the rig", follow, suggest(follow, skeleton.names)
+            raise (
+                where.key("path")
+                .key("follow")
+                .error("a joint of the rig", follow, suggest(follow, skeleton.names))
             )
     return section

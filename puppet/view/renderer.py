@@ -135,6 +135,7 @@ class Renderer:
             ],
             index_buffer=self._mesh_ibo,
             index_element_size=4,
+            skip_errors=True,
         )
         self._bones_ubo = ctx.buffer(reserve=64 * n, dynamic=True)
         prog["Bones"].binding = 0

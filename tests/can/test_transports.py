@@ -1,0 +1,92 @@
+"""The mock behind each transport: slcan on a pty, a child process, the daemon."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from mocks.can.server import CanMockOptions, CanNodeMock
+from tests.can.conftest import imu_table, make_driver, wait_for
+
+
+def collect(driver: Any, seconds: float) -> dict[str, float]:
+    got: dict[str, float] = {}
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        got.update({s.channel: s.value for s in driver.read(0.05)})
+    return got
+
+
+def test_slcan_adapter_speaks_lawicel(can_mock: Any) -> None:
+    mock: CanNodeMock = can_mock(transport="slcan", imu_rate_hz=200)
+    driver = make_driver(imu_table(mock, bitrate=1_000_000))
+    driver.open()
+    try:
+        got = collect(driver, 0.5)
+    finally:
+        driver.close()
+    assert abs(got["imu/imu_orientation/roll"]) <= 20.0 + 0.01
+    assert "imu/encoders_a/enc0" in got
+    assert driver.drops == 0
+    commands = mock.transport.commands  # type: ignore[union-attr]
+    assert "S8" in commands and "O" in commands  # 1 Mbit/s, channel opened
+    assert wait_for(lambda: commands[-1] == "C")  # and closed on shutdown
+
+
+@pytest.mark.slow
+def test_separate_process_over_slcan() -> None:
+    mock = CanNodeMock(
+        "can-child", CanMockOptions(transport="slcan", process=True, imu_rate_hz=500)
+    )
+    endpoint = mock.start()
+    try:
+        assert Path(endpoint).exists()
+        driver = make_driver(imu_table(mock))
+        driver.open()
+        try:
+            got = collect(driver, 1.0)
+        finally:
+            driver.close()
+    finally:
+        mock.stop()
+    assert "imu/imu_orientation/pitch" in got and "imu/encoders_a/enc2" in got
+
+
+def test_virtual_process_mode_is_a_config_error() -> None:
+    from puppet.config.schema import Where, parse
+    from puppet.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="in-process only"):
+        parse(CanMockOptions, {"process": True}, Where("x.toml", "mocks[0].options"))
+
+
+def test_cli_prints_a_config_snippet(capsys: pytest.CaptureFixture[str]) -> None:
+    from mocks.can.cli import main
+
+    assert main(["--duration", "0.2", "--canopen", "5", "--name", "cli-test"]) == 0
+    out = capsys.readouterr().out
+    assert 'interface = "slcan"' in out and "sleep_after_open = 0" in out
+    assert 'canopen = { eds = "configs/can/imu-node.eds", node_id = 5 }' in out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("config", "device"),
+    [
+        ("can-imu", "torso_imu"),
+        ("can-inline", "tilt"),
+        ("can-canopen", "co_imu"),
+        ("can-slcan", "imu"),
+    ],
+)
+def test_daemon_runs_the_example_config(repo: Path, config: str, device: str) -> None:
+    from puppet.daemon import Daemon
+
+    daemon = Daemon.from_file(str(repo / "configs" / f"{config}.toml"))
+    summary = daemon.run(1.2)
+    status = {d["name"]: d for d in summary["devices"]}[device]
+    assert status["health"] == "ok", status
+    assert status["samples"] > 100 and status["errors"] == 0
