@@ -15,8 +15,7 @@ def humanoid() -> Skeleton:
     """Y up, metres, faces +Z, its left is +X (as the demo rig)."""
     j = [
         JointSpec("pelvis", None, (0.0, 1.0, 0.0), JointKind.FREE),
-        JointSpec("spine", "pelvis", (0.0, 0.1, 0.0), BALL,
-                  limits=((-D(30), D(30)),) * 3),
+        JointSpec("spine", "pelvis", (0.0, 0.1, 0.0), BALL, limits=((-D(30), D(30)),) * 3),
         JointSpec("chest", "spine", (0.0, 0.2, 0.0), BALL, limits=((-D(30), D(30)),) * 3),
         JointSpec("neck", "chest", (0.0, 0.2, 0.0), BALL, limits=((-D(40), D(40)),) * 3),
         JointSpec("head", "neck", (0.0, 0.1, 0.0), BALL, limits=((-D(60), D(60)),) * 3),
@@ -24,20 +23,59 @@ def humanoid() -> Skeleton:
     ]
     for side, sx in (("l", 1.0), ("r", -1.0)):
         j += [
-            JointSpec(f"clavicle_{side}", "chest", (sx * 0.05, 0.15, 0.0), HINGE,
-                      axis=(0.0, 0.0, 1.0), limits=((-D(20), D(20)),)),
-            JointSpec(f"shoulder_{side}", f"clavicle_{side}", (sx * 0.15, 0.0, 0.0), BALL,
-                      limits=((-D(170), D(170)),) * 3),
-            JointSpec(f"elbow_{side}", f"shoulder_{side}", (sx * 0.28, 0.0, 0.0), HINGE,
-                      axis=(0.0, -sx, 0.0), limits=((0.0, D(150)),)),  # flexes forward (+Z)
-            JointSpec(f"wrist_{side}", f"elbow_{side}", (sx * 0.25, 0.0, 0.0), BALL,
-                      limits=((-D(60), D(60)),) * 3),
-            JointSpec(f"hip_{side}", "pelvis", (sx * 0.1, -0.05, 0.0), BALL,
-                      limits=((-D(120), D(120)),) * 3),
-            JointSpec(f"knee_{side}", f"hip_{side}", (0.0, -0.42, 0.0), HINGE,
-                      axis=(1.0, 0.0, 0.0), limits=((0.0, D(150)),)),
-            JointSpec(f"ankle_{side}", f"knee_{side}", (0.0, -0.42, 0.0), HINGE,
-                      axis=(1.0, 0.0, 0.0), limits=((-D(45), D(45)),)),
+            JointSpec(
+                f"clavicle_{side}",
+                "chest",
+                (sx * 0.05, 0.15, 0.0),
+                HINGE,
+                axis=(0.0, 0.0, 1.0),
+                limits=((-D(20), D(20)),),
+            ),
+            JointSpec(
+                f"shoulder_{side}",
+                f"clavicle_{side}",
+                (sx * 0.15, 0.0, 0.0),
+                BALL,
+                limits=((-D(170), D(170)),) * 3,
+            ),
+            JointSpec(
+                f"elbow_{side}",
+                f"shoulder_{side}",
+                (sx * 0.28, 0.0, 0.0),
+                HINGE,
+                axis=(0.0, -sx, 0.0),
+                limits=((0.0, D(150)),),
+            ),  # flexes forward (+Z)
+            JointSpec(
+                f"wrist_{side}",
+                f"elbow_{side}",
+                (sx * 0.25, 0.0, 0.0),
+                BALL,
+                limits=((-D(60), D(60)),) * 3,
+            ),
+            JointSpec(
+                f"hip_{side}",
+                "pelvis",
+                (sx * 0.1, -0.05, 0.0),
+                BALL,
+                limits=((-D(120), D(120)),) * 3,
+            ),
+            JointSpec(
+                f"knee_{side}",
+                f"hip_{side}",
+                (0.0, -0.42, 0.0),
+                HINGE,
+                axis=(1.0, 0.0, 0.0),
+                limits=((0.0, D(150)),),
+            ),
+            JointSpec(
+                f"ankle_{side}",
+                f"knee_{side}",
+                (0.0, -0.42, 0.0),
+                HINGE,
+                axis=(1.0, 0.0, 0.0),
+                limits=((-D(45), D(45)),),
+            ),
         ]
     return Skeleton(j)
 
@@ -49,8 +87,16 @@ def snake(n: int = 10, length: float = 0.1) -> Skeleton:
     for i in range(n):
         axis = (0.0, 0.0, 1.0) if i % 2 == 0 else (1.0, 0.0, 0.0)
         name = f"j{i}"
-        joints.append(JointSpec(name, parent, (0.0, length if i else 0.0, 0.0), HINGE,
-                                axis=axis, limits=((-D(90), D(90)),)))
+        joints.append(
+            JointSpec(
+                name,
+                parent,
+                (0.0, length if i else 0.0, 0.0),
+                HINGE,
+                axis=axis,
+                limits=((-D(90), D(90)),),
+            )
+        )
         parent = name
     joints.append(JointSpec("tip", parent, (0.0, length, 0.0), JointKind.FIXED))
     return Skeleton(joints)

@@ -1,0 +1,209 @@
+"""FABRIK (Aristidou & Lasenby 2011) with hinge and ball-cone constraints.
+
+:class:`Fabrik` is the bare solver on points (flat float lists, warm-started
+from its last solution); :class:`FabrikChain` runs it on a rig chain and turns
+the solved points back into joint angles within limits, so bone lengths are
+kept by construction and the result is a valid pose even where the points were
+not quite reachable.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+from puppet.ik import rot
+from puppet.ik.kin import RigKinematics
+from puppet.ik.rot import Vec
+
+
+class Fabrik:
+    """Points ``p_0 … p_n`` with fixed bone lengths; ``p_0`` stays where it is put.
+
+    Constraints, per joint i (the start of bone i), applied on the forward pass:
+    ``cone_cos[i]``: bone i stays within a cone around the previous bone's
+    direction (``base_dir`` for bone 0); ``hinge_axis[i]``: bone i stays in the
+    plane perpendicular to that world axis.
+    """
+
+    def __init__(
+        self,
+        points: Sequence[Vec],
+        *,
+        tolerance: float = 1e-4,
+        max_iterations: int = 20,
+    ) -> None:
+        if len(points) < 2:
+            raise ValueError("FABRIK needs at least two points")
+        self.x = [float(p[0]) for p in points]
+        self.y = [float(p[1]) for p in points]
+        self.z = [float(p[2]) for p in points]
+        n = len(points) - 1
+        self.lengths = [rot.norm(rot.sub(points[i + 1], points[i])) for i in range(n)]
+        self.reach = sum(self.lengths)
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self.cone_cos: list[float | None] = [None] * n
+        self.hinge_axis: list[Vec | None] = [None] * n
+        self.base_dir: Vec | None = None
+        self.iterations = 0
+        self.error = 0.0
+
+    @property
+    def constrained(self) -> bool:
+        return any(c is not None for c in self.cone_cos) or any(
+            a is not None for a in self.hinge_axis
+        )
+
+    def points(self) -> list[Vec]:
+        return list(zip(self.x, self.y, self.z))
+
+    def solve(self, target: Vec, deadline: float = math.inf) -> bool:
+        """Move the points towards ``target``; True when within tolerance."""
+        x, y, z, lengths = self.x, self.y, self.z, self.lengths
+        n = len(lengths)
+        tx, ty, tz = target
+        bx, by, bz = x[0], y[0], z[0]
+        constrained = self.constrained
+        tol = self.tolerance
+        it = 0
+        ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
+        err = math.sqrt(ex * ex + ey * ey + ez * ez)
+        while err > tol and it < self.max_iterations:
+            if it and time.perf_counter() > deadline:
+                break
+            it += 1
+            # Backward: the end onto the target, each joint pulled along.
+            x[n], y[n], z[n] = tx, ty, tz
+            for i in range(n - 1, -1, -1):
+                dx, dy, dz = x[i] - x[i + 1], y[i] - y[i + 1], z[i] - z[i + 1]
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                k = lengths[i] / d if d > 1e-12 else 0.0
+                x[i], y[i], z[i] = x[i + 1] + dx * k, y[i + 1] + dy * k, z[i + 1] + dz * k
+            # Forward: the root back to its base, constraints applied.
+            x[0], y[0], z[0] = bx, by, bz
+            if constrained:
+                self._forward_constrained()
+            else:
+                for i in range(n):
+                    dx, dy, dz = x[i + 1] - x[i], y[i + 1] - y[i], z[i + 1] - z[i]
+                    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    k = lengths[i] / d if d > 1e-12 else 0.0
+                    x[i + 1], y[i + 1], z[i + 1] = x[i] + dx * k, y[i] + dy * k, z[i] + dz * k
+            ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
+            new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
+            stalled = err - new_err < tol * 0.01
+            err = new_err
+            if stalled:  # out of reach or held by constraints: more passes will not help
+                break
+        self.iterations = it
+        self.error = err
+        return err <= tol
+
+    def _forward_constrained(self) -> None:
+        x, y, z, lengths = self.x, self.y, self.z, self.lengths
+        prev = self.base_dir
+        for i in range(len(lengths)):
+            u: Vec = (x[i + 1] - x[i], y[i + 1] - y[i], z[i + 1] - z[i])
+            axis = self.hinge_axis[i]
+            if axis is not None:
+                u = rot.reject(u, axis)
+            u = rot.normalize(u, prev if prev is not None else (0.0, 1.0, 0.0))
+            cone = self.cone_cos[i]
+            if cone is not None and prev is not None:
+                u = _into_cone(u, prev, cone)
+            li = lengths[i]
+            x[i + 1], y[i + 1], z[i + 1] = x[i] + u[0] * li, y[i] + u[1] * li, z[i] + u[2] * li
+            prev = u
+
+
+def _into_cone(u: Vec, axis: Vec, cos_max: float) -> Vec:
+    """``u`` turned towards ``axis`` until their angle is at most acos(cos_max)."""
+    c = rot.dot(u, axis)
+    if c >= cos_max:
+        return u
+    side = rot.normalize(rot.reject(u, axis), rot.any_perpendicular(axis))
+    s_max = math.sqrt(max(0.0, 1.0 - cos_max * cos_max))
+    return rot.add(rot.scale(axis, cos_max), rot.scale(side, s_max))
+
+
+class FabrikChain:
+    """FABRIK on a rig chain, written back into joint angles from root to tip."""
+
+    def __init__(
+        self,
+        kin: RigKinematics,
+        joints: Sequence[int],
+        *,
+        cone_deg: float | None = None,
+        tolerance: float = 1e-4,
+        max_iterations: int = 10,
+        rounds: int = 4,
+    ) -> None:
+        if len(joints) < 2:
+            raise ValueError("fabrik: a chain needs at least two joints")
+        self.kin = kin
+        self.joints = list(joints)
+        rest = [float(v) for v in kin.skeleton.rest_q]
+        pts = [self._rest_point(j, rest) for j in self.joints]
+        self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
+        self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
+        self.rounds = rounds
+        self.error = 0.0
+        self.iterations = 0
+
+    def _rest_point(self, joint: int, rest: list[float]) -> Vec:
+        saved = self.kin.q
+        self.kin.begin(rest)
+        p = self.kin.world(joint)[1]
+        self.kin.begin(saved)
+        return p
+
+    def solve(self, target: Vec, deadline: float = math.inf) -> bool:
+        """Points solved, written back as angles; repeated while joint limits or
+        hinges leave the written pose short of the target (the budget permitting)."""
+        total = 0
+        converged = False
+        for round_ in range(self.rounds):
+            if round_ and time.perf_counter() > deadline:
+                break
+            self._points_from_pose()
+            self.fabrik.solve(target, deadline)
+            total += self.fabrik.iterations
+            self._write_back()
+            tip = self.kin.world(self.joints[-1])[1]
+            self.error = rot.norm(rot.sub(tip, target))
+            converged = self.error <= self.fabrik.tolerance
+            if converged or self.fabrik.iterations == 0:
+                break
+        self.iterations = total
+        return converged
+
+    def _points_from_pose(self) -> None:
+        kin, fab = self.kin, self.fabrik
+        n = len(self.joints) - 1
+        for i, j in enumerate(self.joints):
+            fab.x[i], fab.y[i], fab.z[i] = kin.world(j)[1]
+            if i < n:
+                hinge = [d for d in kin.dofs[j] if d.rotation]
+                fab.hinge_axis[i] = (
+                    rot.apply(kin.base(j)[0], hinge[0].axis) if len(hinge) == 1 else None
+                )
+                fab.cone_cos[i] = self.cone_cos if len(hinge) == 3 and i > 0 else None
+
+    def _write_back(self) -> None:
+        """Points → angles, root first, each bone turned the least way onto its point."""
+        kin, q, fab = self.kin, self.kin.q, self.fabrik
+        for i in range(len(self.joints) - 1):
+            j, child = self.joints[i], self.joints[i + 1]
+            r_parent, _ = kin.base(j)
+            r_j, p_j = kin.world(j)
+            have = rot.normalize(rot.sub(kin.world(child)[1], p_j))
+            want = rot.normalize(
+                (fab.x[i + 1] - p_j[0], fab.y[i + 1] - p_j[1], fab.z[i + 1] - p_j[2]), have
+            )
+            turn = rot.from_to(have, want)
+            r_local = rot.mul(rot.transpose(r_parent), rot.mul(turn, r_j))
+            kin.set_local_rotation(j, r_local, q)
+            kin.forget(j)

@@ -1,0 +1,399 @@
+"""The IK stage of a tick: goals from the mapping, chains, constraints, blend.
+
+The pipeline writes bound goal coordinates into :attr:`IkStage.values` every
+tick, then calls :meth:`IkStage.solve`. Chains and constraints run
+ancestors-first (by the depth of their top joint, ties in file order) so that
+an arm solves in the spine's new frame. Each chain warm-starts from its own
+last solution, then is blended with the pose as it came in (the FK pose from
+direct bindings) by its blend weight. The whole stage never raises: a failure
+leaves the incoming pose untouched and is reported.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from puppet.ik import rot
+from puppet.ik.ccd import CcdChain
+from puppet.ik.config import ChainSpec, GoalSpec, IkSection, LookAtSpec, OrientSpec
+from puppet.ik.constraints import LookAt, Orient, Parent, blend_into
+from puppet.ik.dls import DlsGoal, DlsSolver, Objectives
+from puppet.ik.fabrik import FabrikChain
+from puppet.ik.kin import RigKinematics
+from puppet.ik.rot import Mat, Vec
+from puppet.ik.two_bone import TwoBoneChain
+from puppet.rig.pose import Pose
+from puppet.rig.skeleton import Skeleton
+
+
+@dataclass(frozen=True)
+class ChainReport:
+    name: str
+    converged: bool
+    error: float  # metres (chains) or radians (look-at, orient)
+    iterations: int
+
+
+@dataclass(frozen=True)
+class IkReport:
+    """What one solve did. ``error`` is the largest chain position error (m)."""
+
+    converged: bool
+    error: float
+    iterations: int
+    elapsed_s: float = 0.0
+    chains: tuple[ChainReport, ...] = ()
+    failure: str = ""
+
+
+class _Goal:
+    """A goal's coordinates → a world target, evaluated once per solve."""
+
+    def __init__(self, spec: GoalSpec, kin: RigKinematics, first: int) -> None:
+        self.spec = spec
+        self.kin = kin
+        self.joint = kin.skeleton.index[spec.joint]
+        self.space = -1 if spec.space == "world" else kin.skeleton.index[spec.space]
+        self.first = first  # index of this goal's x in the values array
+        rest_q = [float(v) for v in kin.skeleton.rest_q]
+        saved = kin.q
+        kin.begin(rest_q)
+        r_joint, p_joint = kin.world(self.joint)
+        r_space, p_space = kin.world(self.space) if self.space >= 0 else (rot.IDENTITY, rot.ZERO)
+        kin.begin(saved)
+        if spec.rest is not None:
+            self.rest: Vec = spec.rest
+        else:
+            self.rest = rot.apply_t(r_space, rot.sub(p_joint, p_space))
+        self.rest_rot: Mat = rot.mul(rot.transpose(r_space), r_joint)
+        self.latched: Vec | None = None
+        self.position: Vec = rot.ZERO
+        self.orientation: Mat | None = None
+        self.stamp = -1
+
+    def names(self) -> list[str]:
+        n = self.spec.name
+        out = [f"ik.{n}.x", f"ik.{n}.y", f"ik.{n}.z"]
+        if self.spec.orientation:
+            out += [f"ik.{n}.rx", f"ik.{n}.ry", f"ik.{n}.rz"]
+        if self.spec.pin:
+            out.append(f"ik.{n}.on")
+        return out
+
+    def defaults(self) -> list[float]:
+        base = list(self.rest) if self.spec.absolute else [0.0, 0.0, 0.0]
+        return base + [0.0] * (3 if self.spec.orientation else 0) + ([1.0] if self.spec.pin else [])
+
+    def evaluate(self, values: Sequence[float], stamp: int) -> None:
+        if self.stamp == stamp:
+            return
+        self.stamp = stamp
+        kin, i = self.kin, self.first
+        r, p = kin.world(self.space) if self.space >= 0 else (rot.IDENTITY, rot.ZERO)
+        local: Vec = (values[i], values[i + 1], values[i + 2])
+        if not self.spec.absolute:
+            local = rot.add(self.rest, local)
+        self.position = rot.add(p, rot.apply(r, local))
+        i += 3
+        if self.spec.orientation:
+            turn = rot.euler_to_mat("xyz", (values[i], values[i + 1], values[i + 2]))
+            self.orientation = rot.mul(r, rot.mul(turn, self.rest_rot))
+            i += 3
+        if self.spec.pin:
+            if values[i] >= 0.5:
+                if self.latched is None:  # engage: plant where the effector is now
+                    self.latched = kin.world(self.joint)[1]
+                self.position = self.latched
+            else:
+                self.latched = None
+
+    @property
+    def active(self) -> bool:
+        return not self.spec.pin or self.latched is not None
+
+
+class _Item:
+    """One chain or constraint in solve order."""
+
+    name: str
+    dofs: list[int]
+    top: int
+    weight_index: int = -1  # values index of its blend/weight coordinate
+    warm: list[float] | None = None
+    goal: _Goal | None = None
+    extra: Sequence[_Goal] = ()
+
+    def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
+        raise NotImplementedError
+
+
+class _ChainItem(_Item):
+    goal: _Goal
+
+    def __init__(self, spec: ChainSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
+        sk = kin.skeleton
+        self.name = spec.name
+        self.spec = spec
+        self.kin = kin
+        self.goal = goals[spec.goal]
+        self.extra = [goals[g] for g in spec.goals]
+        self.pole_goal = goals[spec.pole_goal] if spec.pole_goal else None
+        path = sk.chain(spec.root, spec.tip)
+        joints = set(path)
+        for g in self.extra:
+            joints |= set(sk.chain(spec.root, g.spec.joint))
+        self.top = sk.index[spec.root]
+        self.warm = None
+        self.swivel_index = -1
+        moved = sorted(joints - {path[-1]}) if spec.solver != "dls" else sorted(joints)
+        self.solver: TwoBoneChain | FabrikChain | CcdChain | DlsSolver
+        if spec.solver == "two_bone":
+            self.solver = TwoBoneChain(
+                kin, path[0], path[1], path[2], pole=spec.pole, soft=spec.soft
+            )
+        elif spec.solver == "fabrik":
+            self.solver = FabrikChain(
+                kin, path, cone_deg=spec.cone_deg, tolerance=spec.tolerance,
+                max_iterations=spec.iterations,
+            )  # fmt: skip
+        elif spec.solver == "ccd":
+            self.solver = CcdChain(
+                kin, path, tolerance=spec.tolerance, max_iterations=spec.iterations
+            )
+        else:
+            self.dls_goals = [self._dls_goal(self.goal)] + [self._dls_goal(g) for g in self.extra]
+            self.solver = DlsSolver(
+                kin, sorted(joints), self.dls_goals,
+                objectives=Objectives(spec.rest_weight, spec.gravity_weight,
+                                      spec.elevation_weight, spec.velocity_weight),
+                tolerance=spec.tolerance, max_iterations=spec.iterations, damping=spec.damping,
+            )  # fmt: skip
+        # Orientation of the tip (two_bone, fabrik, ccd): set after the position solve.
+        self.tip_orient = (
+            Orient(kin, path[-1]) if spec.solver != "dls" and self.goal.spec.orientation else None
+        )
+        if self.tip_orient is not None:
+            moved.append(path[-1])
+        self.dofs = sorted({d.index for j in moved for d in kin.dofs[j]})
+
+    @staticmethod
+    def _dls_goal(g: _Goal) -> DlsGoal:
+        return DlsGoal(g.joint, weight=g.spec.weight, orientation_weight=g.spec.orientation_weight)
+
+    def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
+        stamp = self.goal.stamp
+        goal = self.goal
+        s = self.solver
+        if isinstance(s, TwoBoneChain):
+            pole = None
+            if self.pole_goal is not None:
+                self.pole_goal.evaluate(values, stamp)
+                root = self.kin.base(s.root)
+                pole = rot.sub(self.pole_goal.position, root[1])
+            swivel = values[self.swivel_index] if self.swivel_index >= 0 else 0.0
+            err = s.solve(goal.position, pole, swivel)
+            ok, it = err <= self.spec.tolerance, 1
+        elif isinstance(s, DlsSolver):
+            for dg, g in zip(self.dls_goals, [goal, *self.extra]):
+                g.evaluate(values, stamp)
+                dg.position = g.position if g.active else None
+                dg.orientation = g.orientation
+            ok = s.solve(deadline)
+            err, it = s.error, s.iterations
+        else:
+            ok = s.solve(goal.position, deadline)
+            err, it = s.error, s.iterations
+        if self.tip_orient is not None and goal.orientation is not None:
+            self.tip_orient.solve(goal.orientation)
+        return ok, err, it
+
+
+class _LookAtItem(_Item):
+    goal: _Goal
+
+    def __init__(self, spec: LookAtSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
+        self.name = spec.name
+        self.goal = goals[spec.goal]
+        j = kin.skeleton.index[spec.joint]
+        self.top = j
+        self.warm = None
+        self.solver = LookAt(kin, j, aim=spec.aim, max_angle=math.radians(spec.max_angle_deg))
+        self.dofs = [d.index for d in kin.dofs[j] if d.rotation]
+
+    def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
+        err = self.solver.solve(self.goal.position)
+        return err <= 1e-3, err, 1
+
+
+class _OrientItem(_Item):
+    def __init__(self, spec: OrientSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
+        self.name = spec.name
+        self.kin = kin
+        j = kin.skeleton.index[spec.joint]
+        self.top = j
+        self.warm = None
+        self.goal = goals[spec.goal] if spec.goal else None
+        self.source = kin.skeleton.index[spec.source] if spec.source else -1
+        # Following a joint: keep the rest-pose relation (Parent computes it).
+        self.rel_rot = Parent(kin, j, self.source).rel_rot if self.source >= 0 else rot.IDENTITY
+        self.orient = Orient(kin, j)
+        self.dofs = [d.index for d in kin.dofs[j] if d.rotation]
+
+    def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
+        if self.goal is not None:
+            if self.goal.orientation is None:
+                return True, 0.0, 0
+            err = self.orient.solve(self.goal.orientation)
+        else:  # follow a joint's orientation, keeping the rest-pose relation
+            rs, _ = self.kin.world(self.source)
+            err = self.orient.solve(rot.mul(rs, self.rel_rot))
+        return err <= 1e-3, err, 1
+
+
+class _ParentItem(_Item):
+    def __init__(self, joint: int, source: int, name: str, kin: RigKinematics) -> None:
+        self.name = name
+        self.top = joint
+        self.warm = None
+        self.solver = Parent(kin, joint, source)
+        self.dofs = [d.index for d in kin.dofs[joint]]
+
+    def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
+        err = self.solver.solve()
+        return err <= 1e-4, err, 1
+
+
+class IkStage:
+    """What ``build_ik`` returns: ``coordinates``, ``values``, ``solve(pose, dt)``."""
+
+    def __init__(self, section: IkSection, skeleton: Skeleton) -> None:
+        self.section = section
+        self.skeleton = skeleton
+        self.kin = RigKinematics(skeleton)
+        names: list[str] = []
+        defaults: list[float] = []
+        self.goals: dict[str, _Goal] = {}
+        for spec in section.goals:
+            g = _Goal(spec, self.kin, len(names))
+            self.goals[spec.name] = g
+            names += g.names()
+            defaults += g.defaults()
+        items: list[_Item] = []
+        for c in section.chains:
+            chain = _ChainItem(c, self.kin, self.goals)
+            chain.weight_index = len(names)
+            names.append(f"ik.{c.name}.blend")
+            defaults.append(c.blend)
+            if c.solver == "two_bone":
+                chain.swivel_index = len(names)
+                names.append(f"ik.{c.name}.swivel")
+                defaults.append(0.0)
+            items.append(chain)
+        for con in section.constraints:
+            item: _Item
+            if isinstance(con, LookAtSpec):
+                item = _LookAtItem(con, self.kin, self.goals)
+            elif isinstance(con, OrientSpec):
+                item = _OrientItem(con, self.kin, self.goals)
+            else:
+                item = _ParentItem(
+                    skeleton.index[con.joint], skeleton.index[con.source], con.name, self.kin
+                )
+            item.weight_index = len(names)
+            names.append(f"ik.{con.name}.weight")
+            defaults.append(con.weight)
+            items.append(item)
+        depth = skeleton.depth
+        order = sorted(range(len(items)), key=lambda i: (int(depth[items[i].top]), i))
+        self.items = [items[i] for i in order]
+        self.coordinates: tuple[str, ...] = tuple(names)
+        self.values = np.array(defaults, dtype=float)
+        self._defaults = self.values.copy()
+        self.budget_s = section.budget_s
+        self._stamp = 0
+        self._out: list[float] | None = None
+        self._fk_ref: list[float] | None = None
+        self.last_report = IkReport(True, 0.0, 0)
+
+    def index(self, coordinate: str) -> int:
+        return self.coordinates.index(coordinate)
+
+    def reset(self) -> None:
+        """Forget warm starts and pins; coordinates back to their defaults."""
+        np.copyto(self.values, self._defaults)
+        for item in self.items:
+            item.warm = None
+        for g in self.goals.values():
+            g.latched = None
+        self._out = self._fk_ref = None
+
+    def solve(self, pose: Pose, dt: float = 0.0) -> IkReport:
+        """Mutate ``pose.q`` towards the goals. Never raises."""
+        t0 = time.perf_counter()
+        if not self.section.enabled or not self.items:
+            return IkReport(True, 0.0, 0)
+        try:
+            report = self._solve(pose, t0)
+        except Exception as exc:  # the loop must keep ticking; the pose stays as it came
+            report = IkReport(False, math.inf, 0, time.perf_counter() - t0, (), repr(exc))
+        self.last_report = report
+        return report
+
+    def _solve(self, pose: Pose, t0: float) -> IkReport:
+        deadline = t0 + self.budget_s
+        fk = pose.q.tolist()
+        # A dof nobody wrote since our last output keeps its earlier FK value,
+        # so a partial blend stays a blend instead of creeping onto the IK pose.
+        out, ref = self._out, self._fk_ref
+        if out is not None and ref is not None and len(out) == len(fk):
+            fk = [r if v == o else v for v, o, r in zip(fk, out, ref)]
+        q = list(fk)
+        values = self.values.tolist()
+        kin = self.kin
+        kin.begin(q)
+        self._stamp += 1
+        stamp = self._stamp
+        reports: list[ChainReport] = []
+        all_ok = True
+        worst = 0.0
+        total_it = 0
+        for item in self.items:
+            weight = values[item.weight_index]
+            if weight <= 0.0:
+                continue
+            dofs = item.dofs
+            goal = item.goal
+            if goal is not None:
+                goal.evaluate(values, stamp)
+                if not goal.active:  # a released pin: the chain stays as FK put it
+                    continue
+            for g in item.extra:
+                g.evaluate(values, stamp)
+            if item.warm is not None:  # warm start from this chain's last solution
+                for d, v in zip(dofs, item.warm):
+                    q[d] = v
+                kin.forget(item.top)
+            ok, err, it = item.run(values, deadline)
+            solved = [q[d] for d in dofs]
+            if not all(math.isfinite(v) for v in solved):  # give up this tick, start afresh
+                for d in dofs:
+                    q[d] = fk[d]
+                item.warm = None
+                ok, err = False, math.inf
+            else:
+                item.warm = solved
+                blend_into(q, fk, dofs, weight)
+            kin.forget(item.top)
+            reports.append(ChainReport(item.name, ok, err, it))
+            all_ok = all_ok and ok
+            if isinstance(item, _ChainItem):
+                worst = max(worst, err)
+            total_it += it
+        pose.q[:] = q
+        self._out, self._fk_ref = q, fk
+        return IkReport(all_ok, worst, total_it, time.perf_counter() - t0, tuple(reports))
