@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import can
 import canopen
@@ -45,21 +46,9 @@ def local_tpdo() -> canopen.pdo.PdoMap:
     return node.tpdo[1]
 
 
-@settings(max_examples=100, deadline=None)
-@given(
-    roll=st.integers(-32768, 32767),
-    pitch=st.integers(-32768, 32767),
-    yaw=st.integers(-32768, 32767),
-    seq=st.integers(0, 255),
-)
-def test_pdo_round_trip_over_virtual_bus(
-    local_tpdo: canopen.pdo.PdoMap, roll: int, pitch: int, yaw: int, seq: int
-) -> None:
-    """The node side encodes with canopen, the frame crosses a python-can bus, the driver decodes."""
-    local_tpdo["Orientation.Roll"].raw = roll
-    local_tpdo["Orientation.Pitch"].raw = pitch
-    local_tpdo["Orientation.Yaw"].raw = yaw
-    local_tpdo["Sequence counter"].raw = seq
+@pytest.fixture(scope="module")
+def wire() -> Iterator[tuple[Any, Any]]:
+    """One open driver and one sender on a private virtual channel, shared by examples."""
     driver = make_driver(
         {
             "interface": "virtual",
@@ -70,19 +59,34 @@ def test_pdo_round_trip_over_virtual_bus(
     )
     driver.open()
     sender = can.Bus(interface="virtual", channel="co-roundtrip")
-    try:
-        sender.send(
-            can.Message(
-                arbitration_id=local_tpdo.cob_id, data=local_tpdo.data, is_extended_id=False
-            )
-        )
-        got: dict[str, float] = {}
-        end = time.monotonic() + 2.0
-        while len(got) < 4 and time.monotonic() < end:
-            got.update({s.channel: s.value for s in driver.read(0.05)})
-    finally:
-        sender.shutdown()
-        driver.close()
+    yield driver, sender
+    sender.shutdown()
+    driver.close()
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    roll=st.integers(-32768, 32767),
+    pitch=st.integers(-32768, 32767),
+    yaw=st.integers(-32768, 32767),
+    seq=st.integers(0, 255),
+)
+def test_pdo_round_trip_over_virtual_bus(
+    local_tpdo: canopen.pdo.PdoMap, wire: tuple[Any, Any], roll: int, pitch: int, yaw: int, seq: int
+) -> None:
+    """The node side encodes with canopen, the frame crosses a python-can bus, the driver decodes."""
+    driver, sender = wire
+    local_tpdo["Orientation.Roll"].raw = roll
+    local_tpdo["Orientation.Pitch"].raw = pitch
+    local_tpdo["Orientation.Yaw"].raw = yaw
+    local_tpdo["Sequence counter"].raw = seq
+    sender.send(
+        can.Message(arbitration_id=local_tpdo.cob_id, data=local_tpdo.data, is_extended_id=False)
+    )
+    got: dict[str, float] = {}
+    end = time.monotonic() + 2.0
+    while len(got) < 4 and time.monotonic() < end:
+        got.update({s.channel: s.value for s in driver.read(0.05)})
     assert got["co/tpdo1/orientation.roll"] == pytest.approx(roll * 0.01)
     assert got["co/tpdo1/orientation.pitch"] == pytest.approx(pitch * 0.01)
     assert got["co/tpdo1/orientation.yaw"] == pytest.approx(yaw * 0.01)
