@@ -7,13 +7,19 @@ latest tick, the loop stats, the device statuses), so it can never slow the loop
 from __future__ import annotations
 
 import math
+import os
+import select
 import shutil
 import sys
 import threading
 import time
+from collections.abc import Callable
 from typing import Any, TextIO
 
+from puppet.sink import Event
 from puppet.types import Health
+
+KEYS_HELP = "r record/stop  m marker  q quit"
 
 _COLOURS = {Health.OK: "32", Health.STALE: "33", Health.OFFLINE: "90", Health.FAULT: "31"}
 
@@ -28,7 +34,12 @@ def _bar(value: float, lo: float, hi: float, width: int = 20) -> str:
 
 class StatusDisplay:
     def __init__(
-        self, daemon: Any, mode: str = "auto", out: TextIO | None = None, interval_s: float = 2.0
+        self,
+        daemon: Any,
+        mode: str = "auto",
+        out: TextIO | None = None,
+        interval_s: float = 2.0,
+        on_quit: Callable[[], None] | None = None,
     ) -> None:
         self.daemon = daemon
         self.out = out or sys.stdout
@@ -37,6 +48,8 @@ class StatusDisplay:
         self.mode = mode
         self.interval_s = interval_s if mode == "log" else 0.1
         self.extra_lines: list[str] = []  # e.g. the recorder's REC line
+        self.on_quit = on_quit
+        self._term: Any = None  # saved termios state while keys are read
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="status", daemon=True)
 
@@ -45,6 +58,7 @@ class StatusDisplay:
             return
         if self.mode == "tty":
             self.out.write("\x1b[?25l\x1b[2J")  # hide cursor, clear
+            self._keys_on()
         self._thread.start()
 
     def stop(self) -> None:
@@ -52,14 +66,56 @@ class StatusDisplay:
         if self._thread.is_alive():
             self._thread.join(2.0)
         if self.mode == "tty":
+            self._keys_off()
             self.out.write("\x1b[?25h\n")
             self.out.flush()
+
+    # -- keys (tty mode): record, marker, quit ---------------------------------
+
+    def _keys_on(self) -> None:
+        try:
+            import termios
+            import tty
+
+            fd = sys.stdin.fileno()
+            if not os.isatty(fd):
+                return
+            self._term = termios.tcgetattr(fd)
+            tty.setcbreak(fd)
+        except (ImportError, OSError, ValueError):
+            self._term = None
+
+    def _keys_off(self) -> None:
+        if self._term is not None:
+            import termios
+
+            termios.tcsetattr(sys.stdin.fileno(), termios.TCSADRAIN, self._term)
+            self._term = None
+
+    def _poll_keys(self) -> None:
+        if self._term is None:
+            return
+        fd = sys.stdin.fileno()
+        while select.select([fd], [], [], 0)[0]:
+            key = os.read(fd, 1).decode(errors="ignore")
+            self.handle_key(key)
+
+    def handle_key(self, key: str) -> None:
+        """Keys post events: the recorder and other sinks act on them at the next tick."""
+        now = self.daemon.clock.now()
+        if key == "r":
+            self.daemon.post_event(Event("record", now, {"action": "toggle"}))
+        elif key == "m":
+            self.daemon.post_event(Event("marker", now, {"label": "key"}))
+        elif key == "q" and self.on_quit is not None:
+            self.on_quit()
 
     def _run(self) -> None:
         start = time.monotonic()
         while not self._stop.wait(self.interval_s):
             try:
                 if self.mode == "tty":
+                    self._poll_keys()
                     self.out.write("\x1b[H" + self.screen() + "\x1b[J")
                 else:
                     self.out.write(self.line(time.monotonic() - start) + "\n")
@@ -119,5 +175,5 @@ class StatusDisplay:
                 lo, hi = min(m.out_min[i], m.out_max[i]), max(m.out_min[i], m.out_max[i])
             rows.append(f"  {name:<16} {m.out[i]:+9.2f}  {_bar(m.out[i], lo, hi)}{flag}")
         rows += self.extra_lines
-        rows += ["", "Ctrl-C to stop"]
+        rows += ["", f"{KEYS_HELP}  Ctrl-C to stop"]
         return "\n".join(r[: width + 12] + "\x1b[K" for r in rows)
