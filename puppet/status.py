@@ -151,7 +151,7 @@ class StatusDisplay:
             f"max {s['lateness_us_max']:.0f} µs  overruns {s['overruns']}",
             "stages µs p50: "
             + "  ".join(
-                f"{k[:-8]} {v:.0f}"
+                f"{k[:-7]} {v:.0f}"
                 for k, v in s.items()
                 if k.endswith("_us_p50") and not k.startswith(("tick", "lateness"))
             ),
@@ -163,7 +163,7 @@ class StatusDisplay:
             c = _COLOURS[x.health]
             rows.append(
                 f"  \x1b[{c}m{x.health.value:<8}\x1b[0m {x.name:<12} {x.driver:<10} "
-                f"{x.rate_hz:7.0f} Hz  samples {x.samples:<9} errors {x.errors:<5} "
+                f"{x.rate_hz:7.0f} smp/s  samples {x.samples:<9} errors {x.errors:<5} "
                 f"reconnects {x.reconnects:<4} {now - x.since:6.1f}s  {x.detail[:40]}"
             )
         rows += ["", "\x1b[1mbindings\x1b[0m"]
