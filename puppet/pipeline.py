@@ -7,6 +7,7 @@ re-solve and playback call it offline with their own clock.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -98,6 +99,7 @@ class Pipeline:
         self.ik_report: Any = None
         self.devices: Sequence[DeviceStatus] = ()
         self._events: list[Event] = []
+        self._events_lock = threading.Lock()  # events come from other threads (keys, sinks)
         self.tick = Tick(
             0,
             0.0,
@@ -113,7 +115,8 @@ class Pipeline:
         self.layers.append(layer)
 
     def post_event(self, event: Event) -> None:
-        self._events.append(event)
+        with self._events_lock:
+            self._events.append(event)
 
     def step(self, now: float) -> Tick:
         dt = 1.0 / self.config.daemon.rate_hz if self._last is None else max(now - self._last, 1e-6)
@@ -145,7 +148,8 @@ class Pipeline:
         tick.fresh = fresh
         tick.devices = self.devices
         if self._events:
-            tick.events, self._events = tuple(self._events), []
+            with self._events_lock:
+                tick.events, self._events = tuple(self._events), []
         elif tick.events:
             tick.events = ()
         self.index += 1

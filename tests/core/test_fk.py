@@ -12,7 +12,6 @@ from hypothesis.extra.numpy import arrays
 from puppet.config import load
 from puppet.rig import ForwardKinematics, JointKind, JointSpec, Pose, Skeleton
 
-
 DEMO = load().skeleton()
 
 

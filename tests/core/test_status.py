@@ -27,7 +27,9 @@ def test_screen_and_line_show_devices_stats_and_bindings() -> None:
 def test_keys_post_record_and_marker_events() -> None:
     daemon = Daemon(load())
     quit_called = []
-    display = StatusDisplay(daemon, mode="log", out=io.StringIO(), on_quit=lambda: quit_called.append(1))
+    display = StatusDisplay(
+        daemon, mode="log", out=io.StringIO(), on_quit=lambda: quit_called.append(1)
+    )
     display.handle_key("r")
     display.handle_key("m")
     display.handle_key("q")
