@@ -56,10 +56,16 @@ def denormalize(slot: Slot, x: float) -> int:
     return min(hi, max(lo, raw))
 
 
-def encode_values(compiled: CompiledReport, values: Mapping[int, float]) -> bytes:
-    """Normalised values by slot index (others at rest) → report bytes."""
-    raw = [
-        denormalize(s, values[s.index]) if s.index in values else rest_value(s)
-        for s in compiled.slots
-    ]
+def encode_values(
+    compiled: CompiledReport, values: Mapping[int, float], slots: Sequence[Slot] = ()
+) -> bytes:
+    """Normalised values by slot index (others at rest) → report bytes.
+
+    ``slots`` overrides how some slots are read (a profile's triggers are 0..1).
+    """
+    kinds = {s.index: s for s in slots}
+    raw = []
+    for s in compiled.slots:
+        s = kinds.get(s.index, s)
+        raw.append(denormalize(s, values[s.index]) if s.index in values else rest_value(s))
     return encode(compiled, raw)

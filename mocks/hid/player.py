@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Literal
 
 from drivers.hid.channels import plan_channels
-from drivers.hid.decoder import Decoder
+from drivers.hid.decoder import Decoder, Slot
 from drivers.hid.descriptor import parse_descriptor
 from drivers.hid.profiles import find_profile
 from drivers.hid.recording import Recording, load_descriptor_source, read_recording
@@ -127,12 +127,12 @@ def script_events(
     """Reports at ``rate_hz`` with the named channels following their waves, the rest at rest."""
     decoder = Decoder(parse_descriptor(rec.descriptor))
     plans = plan_channels(decoder, find_profile(profile, rec.vendor_id, rec.product_id), True)
-    targets: list[tuple[int, dict[int, Wave]]] = []
+    targets: list[tuple[int, dict[int, Wave], tuple[Slot, ...]]] = []
     known: set[str] = set()
     for rid, plan in plans.items():
         waves = {s.index: script[n] for s, n in zip(plan.slots, plan.names) if n in script}
         known.update(plan.names)
-        targets.append((rid, waves))
+        targets.append((rid, waves, plan.slots))
     unknown = sorted(set(script) - known)
     if unknown:
         raise KeyError(
@@ -141,9 +141,9 @@ def script_events(
     k = 0
     while True:
         t = k / rate_hz
-        for rid, waves in targets:
+        for rid, waves, slots in targets:
             values = {i: w.at(t) for i, w in waves.items()}
-            yield t, encode_values(decoder.reports[rid], values)
+            yield t, encode_values(decoder.reports[rid], values, slots)
         k += 1
 
 

@@ -23,9 +23,15 @@ def all_descriptor_files() -> list[Path]:
 def short(kind: int, tag: int, value: int = 0, size: int | None = None) -> bytes:
     """One short item: kind 0 main, 1 global, 2 local."""
     if size is None:
-        size = 0 if value == 0 else (1 if -128 <= value <= 255 else 2 if -32768 <= value <= 65535 else 4)
+        size = (
+            0
+            if value == 0
+            else (1 if -128 <= value <= 255 else 2 if -32768 <= value <= 65535 else 4)
+        )
     code = {0: 0, 1: 1, 2: 2, 4: 3}[size]
-    return bytes([(tag << 4) | (kind << 2) | code]) + (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little")
+    return bytes([(tag << 4) | (kind << 2) | code]) + (value & ((1 << (8 * size)) - 1)).to_bytes(
+        size, "little"
+    )
 
 
 def usage_page(p: int) -> bytes:

@@ -72,9 +72,17 @@ def test_usages_before_a_used_page_keep_theirs():
 
 def test_extended_usage_keeps_its_own_page():
     d = (
-        usage_page(1) + usage(0x05) + COLLECTION_APP
-        + usage(0xFF000021, size=4) + usage(0x31)
-        + logical(0, 1) + report(1, 2) + input_(2) + report(6, 1) + input_(1) + END
+        usage_page(1)
+        + usage(0x05)
+        + COLLECTION_APP
+        + usage(0xFF000021, size=4)
+        + usage(0x31)
+        + logical(0, 1)
+        + report(1, 2)
+        + input_(2)
+        + report(6, 1)
+        + input_(1)
+        + END
     )
     f = parse_descriptor(d).input_reports[0].fields[0]
     assert f.value_usages() == (0xFF000021, 0x00010031)
@@ -82,8 +90,16 @@ def test_extended_usage_keeps_its_own_page():
 
 def test_usage_range_and_repeat_of_last_usage():
     d = (
-        COLLECTION_APP + usage_page(9) + short(2, 1, 1) + short(2, 2, 3)
-        + logical(0, 1) + report(1, 5) + input_(2) + report(3, 1) + input_(1) + END
+        COLLECTION_APP
+        + usage_page(9)
+        + short(2, 1, 1)
+        + short(2, 2, 3)
+        + logical(0, 1)
+        + report(1, 5)
+        + input_(2)
+        + report(3, 1)
+        + input_(1)
+        + END
     )
     f = parse_descriptor(d).input_reports[0].fields[0]
     assert f.value_usages() == (0x90001, 0x90002, 0x90003, 0x90003, 0x90003)
@@ -91,12 +107,19 @@ def test_usage_range_and_repeat_of_last_usage():
 
 def test_signed_logical_and_physical_ranges_and_unit_exponent():
     d = (
-        usage_page(1) + usage(4) + COLLECTION_APP + usage(0x30)
-        + short(1, 1, -127 & 0xFF, 1) + short(1, 2, 127, 1)  # 15 81 25 7f
-        + short(1, 3, -1000 & 0xFFFF, 2) + short(1, 4, 1000, 2)
+        usage_page(1)
+        + usage(4)
+        + COLLECTION_APP
+        + usage(0x30)
+        + short(1, 1, -127 & 0xFF, 1)
+        + short(1, 2, 127, 1)  # 15 81 25 7f
+        + short(1, 3, -1000 & 0xFFFF, 2)
+        + short(1, 4, 1000, 2)
         + short(1, 5, 0x0E, 1)  # exponent nibble 0xE = -2
         + short(1, 6, 0x14, 1)
-        + report(8, 1) + input_(2) + END
+        + report(8, 1)
+        + input_(2)
+        + END
     )
     f = parse_descriptor(d).input_reports[0].fields[0]
     assert (f.logical_min, f.logical_max) == (-127, 127)
@@ -106,7 +129,14 @@ def test_signed_logical_and_physical_ranges_and_unit_exponent():
 
 
 def test_unsigned_max_when_min_is_not_negative():
-    d = usage_page(1) + usage(4) + COLLECTION_APP + usage(0x30) + short(1, 1, 0, 1) + short(1, 2, 0xFF, 1)
+    d = (
+        usage_page(1)
+        + usage(4)
+        + COLLECTION_APP
+        + usage(0x30)
+        + short(1, 1, 0, 1)
+        + short(1, 2, 0xFF, 1)
+    )
     d += report(8, 1) + input_(2) + END
     f = parse_descriptor(d).input_reports[0].fields[0]
     assert (f.logical_min, f.logical_max) == (0, 255)
@@ -114,9 +144,20 @@ def test_unsigned_max_when_min_is_not_negative():
 
 def test_push_pop_restores_globals():
     d = (
-        usage_page(1) + usage(4) + COLLECTION_APP + logical(0, 255) + report(8, 1)
-        + short(1, 10) + logical(-1, 1) + report(2, 1) + usage(0x30) + input_(2) + short(1, 11)
-        + usage(0x31) + input_(2) + END
+        usage_page(1)
+        + usage(4)
+        + COLLECTION_APP
+        + logical(0, 255)
+        + report(8, 1)
+        + short(1, 10)
+        + logical(-1, 1)
+        + report(2, 1)
+        + usage(0x30)
+        + input_(2)
+        + short(1, 11)
+        + usage(0x31)
+        + input_(2)
+        + END
     )
     a, b = parse_descriptor(d).input_reports[0].fields
     assert (a.size, a.logical_min, a.logical_max) == (2, -1, 1)
@@ -125,10 +166,19 @@ def test_push_pop_restores_globals():
 
 def test_report_size_zero_and_constant_padding_take_no_or_their_bits():
     d = (
-        usage_page(1) + usage(4) + COLLECTION_APP + logical(0, 1)
-        + report(0, 4) + usage(0x30) + input_(2)  # Report Size 0: no bits
-        + report(1, 3) + input_(1)  # padding
-        + report(5, 1) + usage(0x31) + input_(2) + END
+        usage_page(1)
+        + usage(4)
+        + COLLECTION_APP
+        + logical(0, 1)
+        + report(0, 4)
+        + usage(0x30)
+        + input_(2)  # Report Size 0: no bits
+        + report(1, 3)
+        + input_(1)  # padding
+        + report(5, 1)
+        + usage(0x31)
+        + input_(2)
+        + END
     )
     zero, pad, y = parse_descriptor(d).input_reports[0].fields
     assert zero.bit_length == 0 and pad.is_constant and pad.bit_offset == 0
@@ -138,11 +188,19 @@ def test_report_size_zero_and_constant_padding_take_no_or_their_bits():
 
 def test_nested_collections_and_arrays():
     d = (
-        usage_page(1) + usage(6) + COLLECTION_APP
-        + usage(0x01) + short(0, 10, 0, 1)  # physical collection
-        + usage_page(7) + short(2, 1, 0) + short(2, 2, 0x65)
-        + logical(0, 0x65) + report(8, 6) + input_(0)  # array of 6 keys
-        + END + END
+        usage_page(1)
+        + usage(6)
+        + COLLECTION_APP
+        + usage(0x01)
+        + short(0, 10, 0, 1)  # physical collection
+        + usage_page(7)
+        + short(2, 1, 0)
+        + short(2, 2, 0x65)
+        + logical(0, 0x65)
+        + report(8, 6)
+        + input_(0)  # array of 6 keys
+        + END
+        + END
     )
     f = parse_descriptor(d).input_reports[0].fields[0]
     assert f.is_array and f.count == 6 and f.usage_count == 0x66
@@ -152,9 +210,19 @@ def test_nested_collections_and_arrays():
 
 def test_report_ids_make_separate_reports_with_id_byte():
     d = (
-        usage_page(1) + usage(5) + COLLECTION_APP
-        + short(1, 8, 1) + usage(0x30) + logical(0, 255) + report(8, 1) + input_(2)
-        + short(1, 8, 2) + usage(0x31) + report(16, 1) + input_(2) + END
+        usage_page(1)
+        + usage(5)
+        + COLLECTION_APP
+        + short(1, 8, 1)
+        + usage(0x30)
+        + logical(0, 255)
+        + report(8, 1)
+        + input_(2)
+        + short(1, 8, 2)
+        + usage(0x31)
+        + report(16, 1)
+        + input_(2)
+        + END
     )
     desc = parse_descriptor(d)
     r1, r2 = desc.input_reports
