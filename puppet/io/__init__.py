@@ -1,0 +1,1 @@
+"""Import and export: BVH, glTF 2.0, CSV."""

@@ -1,0 +1,1 @@
+"""Takes: recording, reading, recovery, layered passes, re-solve and playback."""
