@@ -81,7 +81,7 @@ def test_signal_kinds(tmp_path: Path) -> None:
     d.open()
     rows = [d.read(1.0) for _ in range(100)]  # 1 s at 100 Hz on a manual clock
     by = {
-        name: np.array([[s.value for s in r if s.channel == f"s/{name}"][0] for r in rows])
+        name: np.array([next(s.value for s in r if s.channel == f"s/{name}") for r in rows])
         for name in ("sine", "keys", "csv", "step")
     }
     assert np.isclose(by["sine"].max(), 2.0, atol=0.01) and np.isclose(
