@@ -36,7 +36,7 @@ def test_ps3_recording_decodes_to_plausible_sticks_and_buttons(ps3):
     for _, data in ps3.events:
         decoded = decoder.decode(data)
         assert decoded is not None
-        rid, raw = decoded
+        _, raw = decoded
         values = dict(zip(plan.outputs, plan.values(raw, decoder)))
         for n in sticks:
             sticks[n].append(values[n])

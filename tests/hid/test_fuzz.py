@@ -13,39 +13,45 @@ from tests.hid.conftest import data_dir
 DS4 = (data_dir() / "sony-ds4-usb_054c_09cc.rdesc").read_bytes()
 
 
-def _items() -> st.SearchStrategy[bytes]:
-    """Plausible items (valid prefixes, small values), so parsing gets deep, not just rejected."""
-    prefix = st.sampled_from(
+def _item() -> st.SearchStrategy[bytes]:
+    """A well-formed short item with a plausible tag and a small-biased payload."""
+    tag = st.sampled_from(
         [
-            0x05,
-            0x09,
-            0x15,
-            0x25,
-            0x35,
-            0x45,
-            0x55,
-            0x65,
-            0x75,
-            0x85,
-            0x95,
+            0x04,
+            0x08,
+            0x14,
+            0x24,
+            0x34,
+            0x44,
+            0x54,
+            0x64,
+            0x74,
+            0x84,
+            0x94,
             0xA4,
             0xB4,
-            0x19,
-            0x29,
-            0x81,
-            0x91,
-            0xB1,
-            0xA1,
-            0xC0,
-            0x0B,
-            0x26,
-            0x16,
-            0xA9,
-            0x00,
-            0xFE,
+            0x18,
+            0x28,
+            0x80,
+            0x90,
+            0xB0,
+            0xA8,
         ]
     )
-    return st.builds(lambda p, d: bytes([p]) + d, prefix, st.binary(min_size=0, max_size=4))
+    size_code = st.sampled_from([0, 1, 1, 1, 2, 3])
+    value = st.one_of(st.integers(0, 16), st.integers(0, 0xFFFFFFFF))
+
+    def build(t: int, code: int, v: int) -> bytes:
+        n = (0, 1, 2, 4)[code]
+        return bytes([t | code]) + (v & ((1 << (8 * n)) - 1)).to_bytes(n, "little")
+
+    return st.builds(build, tag, size_code, value)
+
+
+def _descriptors() -> st.SearchStrategy[bytes]:
+    """Random items inside an application collection, so most parse and have fields."""
+    body = st.lists(_item(), max_size=30).map(b"".join)
+    return body.map(lambda b: b"\x05\x01\x09\x05\xa1\x01" + b + b"\xc0")
 
 
 def _check(raw: bytes, reports: list[bytes]) -> None:
@@ -56,7 +62,12 @@ def _check(raw: bytes, reports: list[bytes]) -> None:
         return
     decoder = Decoder(desc)
     plans = plan_channels(decoder, None, True)
-    for data in reports:
+    fitted = []  # the same random bytes cut to each report's exact length, so they decode
+    for rid, compiled in decoder.reports.items():
+        for data in reports:
+            body = (data * (compiled.length // max(1, len(data)) + 1))[: compiled.length]
+            fitted.append((bytes([rid]) + body[1:]) if decoder.numbered and body else body)
+    for data in [*reports, *fitted]:
         decoded = decoder.decode(data)
         if decoded is not None:
             rid, values = decoded
@@ -72,7 +83,7 @@ def test_random_bytes(raw, reports):
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(_items(), max_size=40).map(b"".join), st.lists(st.binary(max_size=24), max_size=4))
+@given(_descriptors(), st.lists(st.binary(max_size=24), max_size=4))
 def test_random_items(raw, reports):
     _check(raw, reports)
 
