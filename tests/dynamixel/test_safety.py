@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -60,7 +62,12 @@ def test_limits_velocity_acceleration_whatever_the_input(lim, present, targets, 
 
 
 @settings(max_examples=100, deadline=None)
-@given(limits(), st.lists(finite, min_size=N, max_size=N), st.lists(finite, min_size=N, max_size=N), dts)
+@given(
+    limits(),
+    st.lists(finite, min_size=N, max_size=N),
+    st.lists(finite, min_size=N, max_size=N),
+    dts,
+)
 def test_enable_ramps_from_present_position(lim, present, target, dt):
     env = SafetyEnvelope(lim)
     start = np.clip(np.array(present), lim.lower, lim.upper)
@@ -80,16 +87,25 @@ def test_enable_outside_limits_is_clipped_and_reported():
 
 
 @settings(max_examples=80, deadline=None)
-@given(limits(), st.lists(finite, min_size=N, max_size=N), st.lists(finite, min_size=N, max_size=N), st.floats(0.005, 0.02))
+@given(
+    limits(),
+    st.lists(finite, min_size=N, max_size=N),
+    st.lists(finite, min_size=N, max_size=N),
+    st.floats(0.005, 0.02),
+)
 def test_input_loss_holds_then_ramps_to_rest(lim, present, target, dt):
     env = SafetyEnvelope(lim)
     env.enable(np.clip(np.array(present), lim.lower, lim.upper), 0.0)
     # drive toward a target for a while, then lose the input
-    pos, _, t = run(env, [target] * 40, dt)
+    _pos, _, t = run(env, [target] * 40, dt)
     lost_at = t
     speeds = []
     modes = []
-    for _ in range(int(60 / dt) if dt > 0.01 else 6000):
+    horizon = float(
+        np.max((lim.upper - lim.lower) / lim.rest_speed + lim.max_velocity / lim.max_acceleration)
+    )
+    horizon += lim.input_timeout_s + lim.hold_s + 1.0
+    for _ in range(int(horizon / dt) + 10):
         t += dt
         env.step(dt, None, t)
         speeds.append(np.abs(env.velocity).copy())
@@ -105,9 +121,9 @@ def test_input_loss_holds_then_ramps_to_rest(lim, present, target, dt):
     assert np.allclose(env.position, lim.rest, atol=1e-9), "reached the rest pose"
     # while returning, speed never rises above the rest speed (it only decays from above)
     ret = [s for s, m in zip(speeds, modes) if m is Mode.RETURN]
-    for prev, cur in zip(ret, ret[1:]):
+    for prev, cur in itertools.pairwise(ret):
         assert np.all(cur <= np.maximum(lim.rest_speed, prev) * (1 + 1e-9) + TOL)
-    assert t - lost_at < 60
+    assert t - lost_at <= horizon + 11 * dt
 
 
 def test_estop_freezes_command():

@@ -1,0 +1,1 @@
+"""Outputs: what leaves the daemon (servo safety envelope, network streams)."""
