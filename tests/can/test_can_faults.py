@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
+from can_helpers import health_of, imu_table, make_driver, wait_for
 
 from drivers.can import bus_errors as be
 from drivers.can.driver import CanDriver
@@ -18,7 +19,6 @@ from mocks.can.server import CanNodeMock
 from puppet.clock import MONOTONIC
 from puppet.pump import DevicePump
 from puppet.types import Health
-from tests.can.conftest import health_of, imu_table, make_driver, wait_for
 
 FAST = {"error_hold_s": 0.3, "restart_window_s": 5.0}
 

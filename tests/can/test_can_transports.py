@@ -7,9 +7,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from can_helpers import imu_table, make_driver, wait_for
 
 from mocks.can.server import CanMockOptions, CanNodeMock
-from tests.can.conftest import imu_table, make_driver, wait_for
 
 
 def collect(driver: Any, seconds: float) -> dict[str, float]:

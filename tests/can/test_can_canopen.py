@@ -9,6 +9,7 @@ from typing import Any
 import can
 import canopen
 import pytest
+from can_helpers import make_driver, wait_for
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -16,7 +17,6 @@ from drivers.can.canopen_pdo import local_name, tpdo_specs
 from drivers.can.options import CanopenOptions
 from mocks.can.canopen_node import EDS_PATH
 from mocks.can.server import CanNodeMock
-from tests.can.conftest import make_driver, wait_for
 
 NODE = 5
 

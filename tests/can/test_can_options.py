@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from can_helpers import make_driver
 from cantools.database.can import Message, Signal
 from cantools.database.conversion import LinearConversion
 from hypothesis import given, settings
@@ -10,7 +11,6 @@ from hypothesis import strategies as st
 
 from drivers.can.driver import _inline_spec
 from puppet.errors import ConfigError
-from tests.can.conftest import make_driver
 
 INLINE = {
     "interface": "virtual",

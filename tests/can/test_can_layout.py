@@ -6,6 +6,7 @@ import math
 
 import cantools
 import pytest
+from can_helpers import CONFIGS
 from cantools.database.can import Message, Signal
 from cantools.database.conversion import LinearConversion
 from hypothesis import given, settings
@@ -14,7 +15,6 @@ from hypothesis import strategies as st
 from drivers.can.dbc import dbc_spec, load_dbc, signal_field
 from drivers.can.layout import FrameLayout, SignalField, lsb_position
 from drivers.can.options import DbcMessage
-from tests.can.conftest import CONFIGS
 
 
 @st.composite
