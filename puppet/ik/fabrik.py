@@ -70,6 +70,18 @@ class Fabrik:
         it = 0
         ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
         err = math.sqrt(ex * ex + ey * ey + ez * ez)
+        bent = False
+        to_target = math.sqrt((tx - bx) ** 2 + (ty - by) ** 2 + (tz - bz) ** 2)
+        if err > tol and to_target >= self.reach and not constrained:
+            # Out of reach: the answer is the straight line towards the target.
+            ux, uy, uz = (tx - bx) / to_target, (ty - by) / to_target, (tz - bz) / to_target
+            acc = 0.0
+            for i in range(n):
+                acc += lengths[i]
+                x[i + 1], y[i + 1], z[i + 1] = bx + ux * acc, by + uy * acc, bz + uz * acc
+            self.iterations = 1
+            self.error = to_target - self.reach
+            return self.error <= tol
         while err > tol and it < self.max_iterations:
             if it and time.perf_counter() > deadline:
                 break
@@ -79,7 +91,10 @@ class Fabrik:
             for i in range(n - 1, -1, -1):
                 dx, dy, dz = x[i] - x[i + 1], y[i] - y[i + 1], z[i] - z[i + 1]
                 d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                k = lengths[i] / d if d > 1e-12 else 0.0
+                if d < 1e-12:  # coincident points: head back towards the root
+                    dx, dy, dz = _fallback((bx - x[i + 1], by - y[i + 1], bz - z[i + 1]))
+                    d = 1.0
+                k = lengths[i] / d
                 x[i], y[i], z[i] = x[i + 1] + dx * k, y[i + 1] + dy * k, z[i + 1] + dz * k
             # Forward: the root back to its base, constraints applied.
             x[0], y[0], z[0] = bx, by, bz
@@ -89,17 +104,61 @@ class Fabrik:
                 for i in range(n):
                     dx, dy, dz = x[i + 1] - x[i], y[i + 1] - y[i], z[i + 1] - z[i]
                     d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                    k = lengths[i] / d if d > 1e-12 else 0.0
+                    if d < 1e-12:  # coincident points: head for the target
+                        dx, dy, dz = _fallback((tx - x[i], ty - y[i], tz - z[i]))
+                        d = 1.0
+                    k = lengths[i] / d
                     x[i + 1], y[i + 1], z[i + 1] = x[i] + dx * k, y[i] + dy * k, z[i] + dz * k
             ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
             new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-            stalled = err - new_err < tol * 0.01
+            stalled = new_err > err * (1.0 - 1e-3)  # under 0.1 % better
             err = new_err
+            if (
+                stalled
+                and err > tol
+                and not bent
+                and to_target < self.reach
+                and self._straight_towards(tx, ty, tz)
+            ):
+                # A straight chain and a target on its line: every pass slides the
+                # points along the line. Bend the middle a little and go on.
+                self._bend()
+                bent = True
+                err = math.inf  # the bend may cost before it pays: no stall check next
+                continue
             if stalled:  # out of reach or held by constraints: more passes will not help
                 break
         self.iterations = it
         self.error = err
         return err <= tol
+
+    def _straight_towards(self, tx: float, ty: float, tz: float) -> bool:
+        x, y, z = self.x, self.y, self.z
+        n = len(self.lengths)
+        chord = rot.norm((x[n] - x[0], y[n] - y[0], z[n] - z[0]))
+        reach_to = rot.norm((tx - x[0], ty - y[0], tz - z[0]))
+        return (
+            chord > self.reach * (1.0 - 1e-6)
+            or reach_to > 0.0
+            and rot.norm(
+                rot.cross(
+                    rot.normalize((x[n] - x[0], y[n] - y[0], z[n] - z[0])),
+                    rot.normalize((tx - x[0], ty - y[0], tz - z[0])),
+                )
+            )
+            < 1e-6
+        )
+
+    def _bend(self) -> None:
+        x, y, z = self.x, self.y, self.z
+        n = len(self.lengths)
+        side = _fallback((x[n] - x[0], y[n] - y[0], z[n] - z[0]))
+        side = rot.any_perpendicular(side)
+        for i in range(1, n):
+            k = 1.0 * self.lengths[i - 1] * math.sin(math.pi * i / n)
+            x[i] += side[0] * k
+            y[i] += side[1] * k
+            z[i] += side[2] * k
 
     def _forward_constrained(self) -> None:
         x, y, z, lengths = self.x, self.y, self.z, self.lengths
@@ -116,6 +175,10 @@ class Fabrik:
             li = lengths[i]
             x[i + 1], y[i + 1], z[i + 1] = x[i] + u[0] * li, y[i] + u[1] * li, z[i] + u[2] * li
             prev = u
+
+
+def _fallback(v: Vec) -> Vec:
+    return rot.normalize(v, (0.0, -1.0, 0.0))
 
 
 def _into_cone(u: Vec, axis: Vec, cos_max: float) -> Vec:
