@@ -435,7 +435,7 @@ class DynamixelDriver(DriverBase):
                 pending.append(st)
                 continue
             try:
-                status = link.read_status(dxl_id, n, each)
+                status = link.read_status(dxl_id, n, each, skip_others=False)
             except p.PacketError as exc:
                 log.debug("%s: servo %d: %s", self.name, dxl_id, exc)
                 broken = True  # the stream may be misaligned: the rest one by one

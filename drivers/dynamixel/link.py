@@ -40,6 +40,7 @@ class Link:
         # USB adapters add up to the latency timer each way; a pty adds nothing.
         self.slack_s = 2 * latency_ms * 1e-3 + 2e-3
         self.tx_count = 0
+        self.strays = 0  # late packets skipped
 
     def wire(self, n: int) -> float:
         return n * p.BITS_PER_BYTE / self.baud
@@ -92,15 +93,24 @@ class Link:
             pass
 
     # -- one status packet --------------------------------------------------------
-    def read_status(self, expect_id: int, data_len: int, timeout: float) -> Status | None:
+    def read_status(
+        self, expect_id: int, data_len: int, timeout: float, skip_others: bool = True
+    ) -> Status | None:
         """The next status packet from ``expect_id`` with exactly ``data_len`` data bytes.
 
         ``None`` on timeout; :class:`~drivers.dynamixel.protocol.PacketError` when a
         packet arrived but is wrong (CRC, length, ID).
         """
+        return self._read_more(b"", expect_id, data_len, timeout, skip_others)
+
+    def _read_more(
+        self, start: bytes, expect_id: int, data_len: int, timeout: float, skip_others: bool
+    ) -> Status | None:
         deadline = time.perf_counter() + timeout
         want = 11 + data_len
-        buf = bytearray(self.recv(want, timeout))
+        buf = bytearray(start)
+        if len(buf) < want:
+            buf += self.recv(want - len(buf), timeout)
         while True:
             try:
                 pkt, end = p.parse_one(buf)
@@ -121,8 +131,16 @@ class Link:
             buf += more
         if pkt.instruction != p.STATUS:
             raise p.PacketError(f"instruction 0x{pkt.instruction:02x}, not a status", end)
-        if pkt.id != expect_id:
+        if pkt.id != expect_id and not skip_others:
             raise p.PacketError(f"status from ID {pkt.id}, expected {expect_id}", end)
+        if pkt.id != expect_id:
+            # a late reply to an earlier, timed-out request: skip it, keep waiting
+            self.strays += 1
+            left = deadline - time.perf_counter()
+            rest = bytes(buf[end:])
+            if left <= 0:
+                return None
+            return self._read_more(rest, expect_id, data_len, left, skip_others)
         if len(pkt.params) != 1 + data_len:
             raise p.PacketError(
                 f"ID {pkt.id}: {len(pkt.params) - 1} data bytes, expected {data_len}", end
@@ -138,6 +156,7 @@ class Link:
         return_delay_s: float = 0.0,
     ) -> Status | None:
         out = p.packet(dxl_id, instruction, params)
+        self.flush_input()  # drop late replies to earlier requests
         self.send(out)
         return self.read_status(
             dxl_id, data_len, self.timeout_for(len(out), 11 + data_len, return_delay_s)
