@@ -269,8 +269,13 @@ class Decoder:
 
     def decode(self, data: bytes) -> tuple[int, tuple[int, ...]] | None:
         """``(report_id, raw values)``, or ``None`` for a rejected report."""
-        compiled = self.lookup(data)
-        if compiled is None:
+        # lookup() inlined: this is the per-report hot path
+        if self.numbered:
+            compiled = self.reports.get(data[0]) if data else None
+        else:
+            compiled = self.reports.get(0)
+        if compiled is None or (len(data) != compiled.length and len(data) != self.padded_length):
+            self.lookup(data)  # the slow path, only to count why it was rejected
             return None
         self.decoded += 1
         return compiled.report.report_id, compiled.extract(data)

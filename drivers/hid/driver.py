@@ -157,6 +157,7 @@ class HidDriver(DriverBase):
         self.profile: Profile | None = None
         self.rejected = 0
         self.reports = 0
+        self._earlier = (0, 0)  # (wrong length, unknown id) counted by decoders of earlier opens
 
     # -- matching -------------------------------------------------------------
 
@@ -258,6 +259,9 @@ class HidDriver(DriverBase):
         self.profile = find_profile(
             self.options.profile, int(info.get("vendor_id") or 0), int(info.get("product_id") or 0)
         )
+        if self._decoder is not None:
+            old = self._decoder
+            self._earlier = (self._earlier[0] + old.wrong_length, self._earlier[1] + old.unknown_id)
         self._decoder = decoder
         self._plans = plan_channels(decoder, self.profile, self.options.include_vendor)
         self._ids = {
@@ -350,8 +354,8 @@ class HidDriver(DriverBase):
         return {
             "reports": self.reports,
             "rejected": self.rejected,
-            "wrong_length": d.wrong_length if d else 0,
-            "unknown_id": d.unknown_id if d else 0,
+            "wrong_length": self._earlier[0] + (d.wrong_length if d else 0),
+            "unknown_id": self._earlier[1] + (d.unknown_id if d else 0),
         }
 
     @classmethod
