@@ -267,12 +267,14 @@ class Bus:
         out = bytearray(
             p.HEADER + struct.pack("<BH", p.BROADCAST_ID, full_len) + bytes((p.STATUS,))
         )
+        crc = p.crc16(out)
         for k, (err, dxl_id, data) in enumerate(segments):
-            out += bytes((err, dxl_id)) + data
-            crc = p.crc16(out)
-            if k in spoiled_crc:
-                crc ^= 0x5A5A
-            out += struct.pack("<H", crc)
+            seg = bytes((err, dxl_id)) + data
+            out += seg
+            crc = p.crc16(seg, crc)  # each servo's CRC covers everything before it
+            tail = struct.pack("<H", crc ^ 0x5A5A if k in spoiled_crc else crc)
+            out += tail
+            crc = p.crc16(tail, crc)
         start = first.return_delay_s + self.turnaround_s
         return [Reply(start + self.wire(len(out)), bytes(out))]
 

@@ -8,7 +8,7 @@ when one is set (a script or a replay), otherwise it stays where it is.
 
 from __future__ import annotations
 
-import math
+import struct
 from collections.abc import Callable
 
 from drivers.dynamixel import protocol as p
@@ -21,6 +21,15 @@ class Servo:
     def __init__(self, dxl_id: int, model: ServoModel, start_ticks: float | None = None) -> None:
         self.model = model
         self.table = bytearray(model.table_size)
+        self._torque_addr = model.fields["torque_enable"].address
+        self._pack: dict[str, tuple[str, int, int, int]] = {}
+        for name, f in model.fields.items():
+            code = {1: "b", 2: "h", 4: "i"}[f.size]
+            bits = 8 * f.size
+            lo, hi = (
+                (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if f.signed else (0, (1 << bits) - 1)
+            )
+            self._pack[name] = ("<" + (code if f.signed else code.upper()), f.address, lo, hi)
         for name, value in model.defaults.items():
             self._store(name, value)
         self._store("id", dxl_id)
@@ -51,11 +60,8 @@ class Servo:
         f = self.model.fields.get(name)
         if f is None:
             return
-        lo, hi = (
-            (-(1 << (8 * f.size - 1)), (1 << (8 * f.size - 1)) - 1)
-            if f.signed
-            else (0, (1 << (8 * f.size)) - 1)
-        )
+        bits = 8 * f.size
+        lo, hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if f.signed else (0, (1 << bits) - 1)
         value = max(lo, min(hi, int(value)))
         self.table[f.address : f.address + f.size] = value.to_bytes(
             f.size, "little", signed=f.signed
@@ -66,12 +72,13 @@ class Servo:
 
     @property
     def torque(self) -> bool:
-        return self._load("torque_enable") == 1
+        return self.table[self._torque_addr] == 1
 
     # -- instructions ----------------------------------------------------------------
     def touch(self, t: float) -> None:
         """An instruction reached this servo (keeps the Bus Watchdog fed)."""
-        self.update(t)
+        if self.torque:
+            self.update(t)  # a watchdog that expired before this instruction still trips
         self._last_instruction = t
 
     def read(self, t: float, address: int, length: int) -> tuple[int, bytes]:
@@ -112,7 +119,7 @@ class Servo:
     # -- physics -------------------------------------------------------------------
     def update(self, t: float) -> None:
         dt = t - self._t
-        if dt < 0:
+        if dt <= 0:
             return
         self._t = t
         before = self.position
@@ -147,18 +154,27 @@ class Servo:
         return self._watchdog_tripped
 
     def _publish(self) -> None:
-        self._store("present_position", round(self.position))
+        # the dynamic fields, written straight into the table (this runs per read)
+        pack = self._pack
+        pos = self.position
         rpm = self.velocity * 60.0 / self.model.ticks_per_rev
-        self._store("present_velocity", round(rpm / self.model.velocity_unit_rpm))
-        goal = self._load("goal_position")
-        self._store("moving", int(self.torque and abs(goal - self.position) > 1))
-        self._store(
-            "present_current",
-            round(math.copysign(min(abs(goal - self.position), 300), goal - self.position))
-            if self.torque
-            else 0,
-        )
-        self._store("hardware_error_status", self.hardware_error)
+        torque = self.table[self._torque_addr] == 1
+        err = (self._goal() - pos) if torque else 0.0
+        for name, value in (
+            ("present_position", round(pos)),
+            ("present_velocity", round(rpm / self.model.velocity_unit_rpm)),
+            ("moving", int(abs(err) > 1)),
+            ("present_current", round(max(-300.0, min(300.0, err)))),
+            ("hardware_error_status", self.hardware_error),
+        ):
+            spec = pack.get(name)
+            if spec is not None:
+                fmt, address, lo, hi = spec
+                struct.pack_into(fmt, self.table, address, max(lo, min(hi, value)))
+
+    def _goal(self) -> float:
+        fmt, address, _, _ = self._pack["goal_position"]
+        return float(struct.unpack_from(fmt, self.table, address)[0])
 
 
 def _overlaps(a: int, n: int, start: int, end: int) -> bool:
