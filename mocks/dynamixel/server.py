@@ -151,6 +151,7 @@ class DynamixelBusMock:
         self._lock = threading.RLock()  # guards the bus model (tests poke servos)
         self._master = -1
         self._slave = -1
+        self._old_slave = -1
         self.pty_path = ""
         self._stop = threading.Event()
         self._gone_until = 0.0
@@ -202,6 +203,9 @@ class DynamixelBusMock:
         """Unplug: the pty closes now and a new one appears after ``downtime_s``."""
         with self._lock:
             self._gone_until = time.perf_counter() + downtime_s
+            # hold the old slave open while away so the new pty cannot reuse its number
+            self._old_slave = self._slave
+            self._slave = -1
             self._close_pty()
         os.write(self._wake_w, b"x")
 
@@ -240,6 +244,10 @@ class DynamixelBusMock:
                     with self._lock:
                         self._gone_until = 0.0
                         self._open_pty()
+                        if self._old_slave >= 0:
+                            with contextlib.suppress(OSError):
+                                os.close(self._old_slave)
+                            self._old_slave = -1
                     buf.clear()
                     continue
                 select.select([self._wake_r], [], [], 0.01)

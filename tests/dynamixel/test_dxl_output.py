@@ -1,0 +1,142 @@
+"""The animatronic servo output through the emulator: ramp, limits, input loss, e-stop, watchdog."""
+
+from __future__ import annotations
+
+import math
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from helpers import bus
+
+from drivers.dynamixel.output import DynamixelServoOutput, ServoJoint, ServoOutputOptions
+from puppet.clock import MONOTONIC
+from puppet.config.schema import Where, parse
+from puppet.errors import ConfigError, OutputError
+from puppet.outputs.safety import Mode
+from puppet.sink import Event, SinkContext, Tick
+
+DOFS = ("elbow_r", "shoulder_r.x")
+
+
+def _ctx() -> SinkContext:
+    skel = SimpleNamespace(dof_names=DOFS, dof_index={n: i for i, n in enumerate(DOFS)})
+    return SinkContext(skel, lambda: (), (), None, lambda cb: None)
+
+
+def _tick(q: list[float], events: tuple[Event, ...] = ()) -> Tick:
+    z = np.zeros(0)
+    return Tick(0, 0.0, np.array(q, dtype=float), np.zeros((0, 4, 4)), z, z, z, (), events)
+
+
+def _output(mock, **kw) -> DynamixelServoOutput:
+    servos = (
+        ServoJoint(id=1, dof="elbow_r", min_deg=-30.0, max_deg=30.0),
+        ServoJoint(
+            id=2, dof="shoulder_r.x", min_deg=-45.0, max_deg=45.0, rest_deg=10.0, direction=-1
+        ),
+    )
+    kw.setdefault("rate_hz", 100.0)
+    kw.setdefault("latency_timer_ms", 4.0)
+    opts = ServoOutputOptions(port=str(mock.link), baud=mock.options.baud, servos=servos, **kw)
+    return DynamixelServoOutput("figure", opts, MONOTONIC)
+
+
+def _deg(mock, i: int, zero: float = 2048.0, direction: int = 1) -> float:
+    return direction * (mock.servo(i).get("goal_position") - zero) * 360.0 / 4096.0
+
+
+def test_ramps_from_present_respects_limits_and_speed() -> None:
+    with bus(ids="1-2") as mock:
+        mock.servo(1).position = 2048 + 200  # ~17.6° at start
+        out = _output(mock, max_velocity_dps=60.0, max_acceleration_dps2=600.0)
+        out.start(_ctx())
+        try:
+            assert mock.servo(1).torque and mock.servo(1).get("bus_watchdog") == 5
+            start = _deg(mock, 1)
+            assert abs(start - 200 * 360 / 4096) < 1.0  # no jump on enable
+            goals = []
+            t_end = time.perf_counter() + 1.2
+            while time.perf_counter() < t_end:
+                out.consume(_tick([math.radians(80.0), math.radians(-80.0)]))  # beyond the limits
+                goals.append((_deg(mock, 1), _deg(mock, 2, direction=-1), time.perf_counter()))
+                time.sleep(0.01)
+        finally:
+            out.close()
+    g = np.array(goals)
+    assert g[:, 0].max() <= 30.0 + 0.1 and g[:, 1].min() >= -45.0 - 0.1
+    assert g[-1, 0] == pytest.approx(30.0, abs=0.2)  # reached the soft limit, not the input
+    steps = np.abs(np.diff(g[:, 1]))
+    # sampled every ≥10 ms: never more than 60°/s plus one write period of slack
+    assert steps.max() <= 60.0 * 0.03 + 0.2
+
+
+def test_input_loss_holds_then_returns_to_rest() -> None:
+    with bus(ids="1-2") as mock:
+        out = _output(
+            mock, input_timeout_s=0.1, hold_s=0.2, rest_speed_dps=200.0, max_velocity_dps=200.0
+        )
+        out.start(_ctx())
+        try:
+            for _ in range(30):
+                out.consume(_tick([math.radians(20.0), math.radians(-20.0)]))
+                time.sleep(0.01)
+            deadline = time.perf_counter() + 3.0
+            modes = set()
+            while time.perf_counter() < deadline and not (
+                out.mode is Mode.RETURN and abs(_deg(mock, 2, direction=-1) - 10.0) < 0.2
+            ):
+                modes.add(out.mode)
+                time.sleep(0.01)
+            modes.add(out.mode)
+        finally:
+            out.close()
+    assert Mode.HOLD in modes and Mode.RETURN in modes
+    assert _deg(mock, 1) == pytest.approx(0.0, abs=0.2)
+
+
+def test_estop_event_turns_torque_off() -> None:
+    with bus(ids="1-2") as mock:
+        out = _output(mock)
+        out.start(_ctx())
+        try:
+            out.consume(_tick([0.1, 0.1], (Event("estop", 0.0),)))
+            end = time.perf_counter() + 2.0
+            while time.perf_counter() < end and mock.servo(1).torque:
+                time.sleep(0.01)
+            assert not mock.servo(1).torque and not mock.servo(2).torque
+            assert out.mode is Mode.ESTOP
+        finally:
+            out.close()
+
+
+def test_watchdog_stops_servos_when_the_daemon_dies() -> None:
+    with bus(ids="1-2") as mock:
+        out = _output(mock, watchdog_ms=60)
+        out.start(_ctx())
+        out._stop.set()  # the writer dies without a goodbye
+        out._thread.join(2)
+        time.sleep(0.2)
+        mock.servo(1).update(mock.now())
+        assert mock.servo(1).watchdog_tripped
+        out._disconnect()
+
+
+def test_unknown_dof_and_bad_options() -> None:
+    with bus(ids="1") as mock:
+        servos = (ServoJoint(id=1, dof="tail"),)
+        out = DynamixelServoOutput(
+            "x", ServoOutputOptions(port=str(mock.link), servos=servos), MONOTONIC
+        )
+        with pytest.raises(OutputError, match="tail"):
+            out.start(_ctx())
+    where = Where("t.toml", "outputs[0].options")
+    with pytest.raises(ConfigError, match="servos"):
+        parse(ServoOutputOptions, {"port": "x"}, where)
+    with pytest.raises(ConfigError, match="rest_deg"):
+        parse(
+            ServoOutputOptions,
+            {"port": "x", "servos": [{"id": 1, "dof": "a", "rest_deg": 200}]},
+            where,
+        )
