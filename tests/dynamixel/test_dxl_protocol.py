@@ -1,0 +1,74 @@
+"""Protocol helpers against dynamixel-sdk, and the Fast Sync Read validator under corruption."""
+
+from __future__ import annotations
+
+import struct
+
+import dynamixel_sdk
+from hypothesis import given
+from hypothesis import strategies as st
+
+from drivers.dynamixel import protocol as p
+from drivers.dynamixel.link import FastSyncReply
+
+SDK = dynamixel_sdk.PacketHandler(2.0)
+
+
+@given(st.binary(max_size=300))
+def test_crc_matches_sdk(data: bytes) -> None:
+    assert p.crc16(data) == SDK.updateCRC(0, list(data), len(data)) == p.crc16_bytewise(data)
+
+
+@given(st.binary(max_size=200))
+def test_stuffing_round_trip(body: bytes) -> None:
+    stuffed = p.stuff(body)
+    assert b"\xff\xff\xfd" not in stuffed.replace(b"\xff\xff\xfd\xfd", b"")
+    assert p.unstuff(stuffed) == body
+
+
+@given(st.integers(0, 252), st.integers(0, 255), st.binary(max_size=60))
+def test_packet_parse_round_trip(dxl_id: int, inst: int, params: bytes) -> None:
+    pkt, _end = p.parse_one(b"\x00\xff" + p.packet(dxl_id, inst, params))
+    assert pkt is not None and (pkt.id, pkt.instruction, pkt.params) == (dxl_id, inst, params)
+
+
+def _reply(ids: list[int], values: list[int]) -> bytes:
+    out = bytearray(p.HEADER + struct.pack("<BH", 0xFE, 8 + 8 * len(ids) - 7) + b"\x55")
+    for i, v in zip(ids, values):
+        out += bytes((0, i)) + struct.pack("<i", v)
+        out += struct.pack("<H", p.crc16(out))
+    return bytes(out)
+
+
+ids_values = st.integers(1, 12).flatmap(
+    lambda n: st.tuples(
+        st.just(list(range(1, n + 1))),
+        st.lists(st.integers(-(2**31), 2**31 - 1), min_size=n, max_size=n),
+    )
+)
+
+
+@given(ids_values)
+def test_fast_reply_valid(iv) -> None:
+    ids, values = iv
+    buf = _reply(ids, values)
+    good, bad = FastSyncReply(tuple(ids), 4).parse(buf)
+    assert bad is None
+    assert [struct.unpack_from("<i", buf, off)[0] for _, _, off in good] == values
+
+
+@given(ids_values, st.data())
+def test_fast_reply_corruption_never_yields_a_wrong_value(iv, data) -> None:
+    ids, values = iv
+    buf = bytearray(_reply(ids, values))
+    how = data.draw(st.sampled_from(["flip", "cut", "drop_byte"]))
+    k = data.draw(st.integers(0, len(buf) - 1))
+    if how == "flip":
+        buf[k] ^= data.draw(st.integers(1, 255))
+    elif how == "cut":
+        del buf[k:]
+    else:
+        del buf[k]
+    good, _ = FastSyncReply(tuple(ids), 4).parse(bytes(buf))
+    for dxl_id, _, off in good:
+        assert struct.unpack_from("<i", buf, off)[0] == values[ids.index(dxl_id)]
