@@ -79,6 +79,16 @@ class PtyPort:
             self.overflows += 1
         return True
 
+    def write_some(self, data: bytes) -> int:
+        """Write what fits without blocking; the number of bytes taken (0 when full)."""
+        with self._lock:
+            if self._master is None:
+                raise OSError("unplugged")
+            try:
+                return os.write(self._master, data)
+            except BlockingIOError:
+                return 0
+
     def read(self, timeout: float) -> bytes:
         """What the host wrote, waiting up to ``timeout``; b"" on silence or unplugged."""
         master = self._master
