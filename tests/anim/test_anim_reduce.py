@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -52,9 +53,8 @@ def test_cubic_is_two_keys() -> None:
     assert len(k) == 2
 
 
+@pytest.mark.slow
 def test_mocap_clips_meet_ten_to_one_at_a_tenth_of_a_degree(tmp_path: Path) -> None:
-    import pytest
-
     from puppet.take.convert import import_bvh
     from puppet.take.keys import reduce_take
     from puppet.take.reader import read_take
