@@ -56,6 +56,11 @@ def bench_record(seconds: float) -> dict[str, float | int]:
         fk.compute(pose)
         tick = Tick(0, 0.0, pose.q, pose.world, np.zeros(20), np.zeros(100), np.ones(100, bool))
         values = np.sin(np.arange(100) * 0.1)
+        # Built ahead so the producer measures the recorder, not Sample construction.
+        batches = [
+            [Sample(c, float(v), k / 1000, k / 1000) for c, v in zip(channels, values)]
+            for k in range(1000)
+        ]
         offered = 0
         wall0, cpu0 = time.perf_counter(), time.process_time()
         start = clock.now()
@@ -64,7 +69,7 @@ def bench_record(seconds: float) -> dict[str, float | int]:
             due = int((now - start) * 1000)  # batches that should have been offered by now
             while k < due:
                 t = start + k / 1000
-                batch = [Sample(c, float(v), t, now) for c, v in zip(channels, values)]
+                batch = batches[k % len(batches)]
                 for tap in taps:
                     tap("bus", batch)
                 offered += len(batch)
