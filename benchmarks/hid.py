@@ -2,10 +2,12 @@
 
 Keys:
 
-* ``hid_reports_per_s``: DS4 input reports decoded per second (all 76 values
-  of report 1, length and ID checked). Target ≥ 200,000.
+* ``hid_reports_per_s``: DS4 input reports decoded per second of CPU time
+  (all 76 values of report 1, length and ID checked). Target ≥ 200,000.
+  ``hid_reports_per_s_wall`` is the same by the wall clock, which on a shared
+  VM includes time the hypervisor gave to others.
 * ``hid_oracle_reports_per_s`` / ``hid_speedup_vs_oracle``: hid-tools (the
-  GPL test oracle) decoding the same reports in the same run.
+  GPL test oracle) decoding the same reports in the same run, same clock.
 * ``hid_channel_reports_per_s``: what the driver does per report: decode,
   normalise the channels of a DS4 (profile names), hat x/y.
 * ``hid_decode_vs_usb_hs_poll``: decode rate ÷ 8,000 reports/s, the most a
@@ -40,16 +42,21 @@ def _ds4_reports(n: int) -> list[bytes]:
     return [bytes([1]) + bytes(rng.getrandbits(8) for _ in range(63)) for _ in range(n)]
 
 
-def _rate(fn: Any, reports: list[bytes], seconds: float) -> float:
-    """Best-of-3 reports/s of ``fn`` over ``reports``."""
+def _rate(fn: Any, reports: list[bytes], seconds: float, clock: Any = time.thread_time) -> float:
+    """Best-of-3 reports/s of ``fn`` over ``reports``, timed by ``clock``.
+
+    The default is this thread's CPU time: on a shared VM the hypervisor
+    steals up to half the wall time (``st`` in top), which says nothing about
+    the decoder. The wall-clock figure is reported beside it.
+    """
     best = 0.0
     for _ in range(3):
-        count, start = 0, time.perf_counter()
-        while (elapsed := time.perf_counter() - start) < seconds / 3:
+        count, start, wall = 0, clock(), time.perf_counter()
+        while time.perf_counter() - wall < seconds / 3:
             for r in reports:
                 fn(r)
             count += len(reports)
-        best = max(best, count / elapsed)
+        best = max(best, count / max(clock() - start, 1e-9))
     return best
 
 
@@ -129,6 +136,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     decoder = Decoder(parse_descriptor(raw))
     reports = _ds4_reports(256)
     rate = _rate(decoder.decode, reports, seconds)
+    wall_rate = _rate(decoder.decode, reports, seconds / 3, time.perf_counter)
 
     plan = plan_channels(decoder, PROFILES["ds4"])[1]
 
@@ -140,6 +148,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     channel_rate = _rate(to_channels, reports, seconds / 2)
     out: dict[str, float | int] = {
         "hid_reports_per_s": round(rate),
+        "hid_reports_per_s_wall": round(wall_rate),
         "hid_channel_reports_per_s": round(channel_rate),
         "hid_decode_vs_usb_hs_poll": round(rate / USB_HS_POLL_HZ, 2),
     }

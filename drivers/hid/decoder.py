@@ -28,6 +28,7 @@ import enum
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from drivers.hid.descriptor import Field, Report, ReportDescriptor, ReportKind
 from drivers.hid.usages import BIPOLAR_AXES, HAT_SWITCH, usage_name
@@ -109,38 +110,54 @@ def _raw(s: Slot, word: int, shift: int) -> int:
 MAX_TABLE_BYTES = 64  # bound the tables' memory for pathological descriptors
 
 
-def _compile_extract(slots: Sequence[Slot]) -> Callable[[bytes], tuple[int, ...]]:
-    """Generate ``data → raw values`` for these slots (which are in bit order)."""
+@dataclass(frozen=True)
+class _Check:
+    """Report-ID and length checks compiled in front of the extraction."""
+
+    report_id: int
+    numbered: bool
+    lengths: tuple[int, ...]
+    reject: Callable[[bytes], None]
+
+
+def _compile_extract(slots: Sequence[Slot], check: _Check | None = None) -> Callable[[bytes], Any]:
+    """Generate ``data → raw values`` for these slots (which are in bit order).
+
+    With ``check``, generate ``data → (report_id, raw values)`` that first
+    checks the ID byte and the length, and hands a mismatch to ``check.reject``
+    (returning None): one Python call per report on the hot path.
+    """
     namespace: dict[str, object] = {"from_bytes": int.from_bytes}
-    lines = ["def extract(data):"]
-    exprs: dict[int, str] = {}
+    body: list[str] = []
+    segment: dict[int, str] = {}  # slot index → "u<k>", "t<byte>", "-" (in a table) or an expr
     aligned = [s for s in slots if s.bit_offset % 8 == 0 and s.size in _STRUCT_CODES]
     if aligned:
         fmt, pos = ["<"], 0
-        for s in aligned:
+        for k, s in enumerate(aligned):
             byte = s.bit_offset // 8
             if byte > pos:
                 fmt.append(f"{byte - pos}x")
             code = _STRUCT_CODES[s.size]
             fmt.append(code.lower() if s.signed else code)
             pos = byte + s.size // 8
-            exprs[s.index] = f"a{s.index}"
+            segment[s.index] = f"u{k}"
         namespace["unpack"] = struct.Struct("".join(fmt)).unpack_from
-        lines.append(f"    {', '.join(exprs[s.index] for s in aligned)}, = unpack(data)")
+        body.append("u = unpack(data)")
     # Slots packed inside one byte (buttons, hats): one table lookup per byte.
     by_byte: dict[int, list[Slot]] = {}
     for s in slots:
-        if s.index not in exprs and _single_byte(s):
+        if s.index not in segment and _single_byte(s):
             by_byte.setdefault(s.bit_offset // 8, []).append(s)
     for byte in list(by_byte)[:MAX_TABLE_BYTES]:
         group = by_byte[byte]
-        table = tuple(tuple(_raw(s, b, s.bit_offset % 8) for s in group) for b in range(256))
-        namespace[f"t{byte}"] = table
-        exprs[group[0].index] = f"*t{byte}[data[{byte}]]"
+        namespace[f"t{byte}"] = tuple(
+            tuple(_raw(s, b, s.bit_offset % 8) for s in group) for b in range(256)
+        )
+        segment[group[0].index] = f"t{byte}"
         for s in group[1:]:
-            exprs[s.index] = ""  # produced by the group's first entry
+            segment[s.index] = "-"
     # The rest: one big-int per run of overlapping byte ranges, then shift and mask.
-    rest = [s for s in slots if s.index not in exprs]
+    rest = [s for s in slots if s.index not in segment]
     runs: list[list[Slot]] = []
     run_end = -1
     for s in rest:
@@ -154,7 +171,7 @@ def _compile_extract(slots: Sequence[Slot]) -> Callable[[bytes], tuple[int, ...]
     for r, run in enumerate(runs):
         start = run[0].bit_offset // 8
         stop = max((s.bit_offset + s.size - 1) // 8 for s in run) + 1
-        lines.append(f"    w{r} = from_bytes(data[{start}:{stop}], 'little')")
+        body.append(f"w{r} = from_bytes(data[{start}:{stop}], 'little')")
         for s in run:
             shift = s.bit_offset - 8 * start
             mask = (1 << s.size) - 1
@@ -162,11 +179,63 @@ def _compile_extract(slots: Sequence[Slot]) -> Callable[[bytes], tuple[int, ...]
             if s.signed:
                 half = 1 << (s.size - 1)
                 expr = f"(({expr} ^ {half}) - {half})"
-            exprs[s.index] = expr
-    body = ", ".join(e for s in slots if (e := exprs[s.index]))
-    lines.append(f"    return ({body},)" if slots else "    return ()")
+            segment[s.index] = expr
+    result = _concatenate([segment[s.index] for s in slots], len(aligned))
+    lines = ["def extract(data):"]
+    indent = "    "
+    if check is not None:
+        namespace["reject"] = check.reject
+        cond = " or ".join(f"n == {n}" for n in dict.fromkeys(check.lengths))
+        lines.append("    n = len(data)")
+        if check.numbered:
+            cond = f"({cond}) and data[0] == {check.report_id}"
+        lines.append(f"    if {cond}:")
+        indent = "        "
+        result = f"({check.report_id}, {result})"
+    lines += [indent + b for b in body]
+    lines.append(f"{indent}return {result}")
+    if check is not None:
+        lines.append("    return reject(data)")
     exec("\n".join(lines), namespace)
-    return namespace["extract"]  # type: ignore[return-value]
+    return namespace["extract"]  # type: ignore[no-any-return]
+
+
+def _concatenate(segments: list[str], n_aligned: int) -> str:
+    """Slot segments in order → one tuple expression: slices of ``u``, table rows, exprs."""
+    parts: list[str] = []
+    exprs: list[str] = []
+    run: list[int] = []  # consecutive positions in u
+
+    def flush_exprs() -> None:
+        if exprs:
+            parts.append(f"({', '.join(exprs)},)")
+            exprs.clear()
+
+    def flush_run() -> None:
+        if run:
+            lo, hi = run[0], run[-1] + 1
+            parts.append("u" if (lo, hi) == (0, n_aligned) else f"u[{lo}:{hi}]")
+            run.clear()
+
+    for seg in segments:
+        if seg == "-":
+            continue
+        if seg.startswith("u") and seg[1:].isdigit():
+            flush_exprs()
+            k = int(seg[1:])
+            if run and k != run[-1] + 1:
+                flush_run()
+            run.append(k)
+        elif seg.startswith("t") and seg[1:].isdigit():
+            flush_exprs()
+            flush_run()
+            parts.append(f"{seg}[data[{seg[1:]}]]")
+        else:
+            flush_run()
+            exprs.append(seg)
+    flush_exprs()
+    flush_run()
+    return " + ".join(parts) if parts else "()"
 
 
 def _bit_range(s: Slot) -> tuple[int, int]:
@@ -223,8 +292,18 @@ class CompiledReport:
     normalize: Callable[[Sequence[int]], tuple[float, ...]]
 
 
+DecodeFn = Callable[[bytes], "tuple[int, tuple[int, ...]] | None"]
+
+
 class Decoder:
-    """Decodes one kind of report (input by default) of one descriptor."""
+    """Decodes one kind of report (input by default) of one descriptor.
+
+    ``decode(data)`` is a generated function (an instance attribute, not a
+    method: one call per report): ``(report_id, raw values)`` or ``None`` for
+    a rejected report, counted in ``wrong_length`` / ``unknown_id``.
+    """
+
+    decode: DecodeFn
 
     def __init__(self, descriptor: ReportDescriptor, kind: ReportKind = ReportKind.INPUT) -> None:
         self.descriptor = descriptor
@@ -243,7 +322,29 @@ class Decoder:
         self.padded_length = max((r.length for r in self.reports.values()), default=0)
         self.wrong_length = 0
         self.unknown_id = 0
-        self.decoded = 0
+        self.decode = self._compile_decode()
+
+    def _reject(self, data: bytes) -> None:
+        self.lookup(data)  # the slow path, only to count why it was rejected
+
+    def _compile_decode(self) -> DecodeFn:
+        checked: dict[int, DecodeFn] = {
+            rid: _compile_extract(
+                c.slots, _Check(rid, self.numbered, (c.length, self.padded_length), self._reject)
+            )
+            for rid, c in self.reports.items()
+        }
+        if len(checked) == 1:
+            return next(iter(checked.values()))
+        if not checked:
+            return self._reject  # type: ignore[return-value]
+        get, reject = checked.get, self._reject
+
+        def decode(data: bytes) -> tuple[int, tuple[int, ...]] | None:
+            fn = get(data[0]) if data else None
+            return fn(data) if fn is not None else reject(data)  # type: ignore[func-returns-value]
+
+        return decode
 
     @property
     def rejected(self) -> int:
@@ -267,19 +368,6 @@ class Decoder:
             return None
         return compiled
 
-    def decode(self, data: bytes) -> tuple[int, tuple[int, ...]] | None:
-        """``(report_id, raw values)``, or ``None`` for a rejected report."""
-        # lookup() inlined: this is the per-report hot path
-        if self.numbered:
-            compiled = self.reports.get(data[0]) if data else None
-        else:
-            compiled = self.reports.get(0)
-        if compiled is None or (len(data) != compiled.length and len(data) != self.padded_length):
-            self.lookup(data)  # the slow path, only to count why it was rejected
-            return None
-        self.decoded += 1
-        return compiled.report.report_id, compiled.extract(data)
-
     def slots(self, report_id: int) -> tuple[Slot, ...]:
         return self.reports[report_id].slots
 
@@ -301,7 +389,6 @@ class Decoder:
         compiled = self.lookup(data)
         if compiled is None:
             return None
-        self.decoded += 1
         raw = compiled.extract(data)
         norm = compiled.normalize(raw)
         out: list[tuple[Slot, int, int, float]] = []

@@ -41,7 +41,9 @@ def test_decode_json_contract(capsys):
     assert (y["value"], z["value"], rz["value"]) == (0, 128, 127)
     assert hat["usage"] == 0x00010039 and hat["value"] == 8 and hat["normalized"] == -1.0  # null
     assert b1["name"] == "button.1" and b1["value"] == 0
-    assert fields[6]["name"] == "button.2" and fields[6]["value"] == 1  # byte 5 = 0x28: hat 8 (low nibble), bit 5 → button 2
+    assert (
+        fields[6]["name"] == "button.2" and fields[6]["value"] == 1
+    )  # byte 5 = 0x28: hat 8 (low nibble), bit 5 → button 2
     ry = fields[21]
     assert ry["usage"] == 0x00010034 and ry["value"] == 255
     assert fields[22]["usage"] == 0xFF000021

@@ -43,7 +43,7 @@ def test_ps3_recording_decodes_to_plausible_sticks_and_buttons(ps3):
         pressed += sum(
             values[b] for b in ("cross", "circle", "square", "triangle", "start", "select")
         )
-    assert decoder.decoded == len(ps3.events) == 299
+    assert len(ps3.events) == 299
     assert decoder.rejected == 0
     for n, series in sticks.items():
         # an idle pad: sticks rest near the centre (spring-loaded, small offsets), never pinned
@@ -77,7 +77,7 @@ def test_rejects_wrong_length_and_unknown_id_and_counts(ds4_bytes):
     assert decoder.decode(good + b"\0") is None
     assert decoder.decode(bytes([0x11]) + bytes(63)) is None  # 0x11 exists, but as a feature report
     assert decoder.decode(b"") is None
-    assert (decoder.wrong_length, decoder.unknown_id, decoder.decoded) == (3, 1, 1)
+    assert (decoder.wrong_length, decoder.unknown_id) == (3, 1)
 
 
 def test_windows_padding_to_longest_report_is_accepted():
