@@ -306,6 +306,20 @@ class DlsSolver:
                     z[k] -= ob.elevation * ay * (below_n[s] + 1) / total
         return z
 
+    def _ease_off_limits(self, q: list[float], step: float = 0.05) -> bool:
+        moved = False
+        for d in self._dofs:
+            if not d.rotation or d.upper - d.lower < 1e-9:
+                continue
+            k = min(step, 0.5 * (d.upper - d.lower))
+            if q[d.index] <= d.lower + 1e-9:
+                q[d.index] = d.lower + k
+                moved = True
+            elif q[d.index] >= d.upper - 1e-9:
+                q[d.index] = d.upper - k
+                moved = True
+        return moved
+
     # -- solve ----------------------------------------------------------------
 
     def solve(self, deadline: float = math.inf) -> bool:
@@ -325,6 +339,7 @@ class DlsSolver:
         e, e2, max_p, max_r = self._errors(rs, ps)
         lam_scale = 1.0
         it = 0
+        escaped = False
         ob_any = self.objectives.any
         while it < self.max_iterations:
             done = max_p <= self.tolerance and max_r <= self.rotation_tolerance
@@ -372,6 +387,14 @@ class DlsSolver:
                 lam_scale *= 4.0
                 if lam_scale > 1e6:
                     break
+            if not escaped and it == 1 and max_p > self.tolerance and t_e2 > e2 * 0.98:
+                # Hardly moved: a straight chain pushed along itself, held at a
+                # limit (a straight knee). Ease dofs at a limit inwards, once.
+                escaped = self._ease_off_limits(q)
+                if escaped:
+                    rs, ps, axes, pivots = self._forward(q)
+                    e, e2, max_p, max_r = self._errors(rs, ps)
+                    lam_scale = 1.0
         self._cached = (list(q), (rs, ps, axes, pivots))
         for j in self.joints:
             kin.forget(j)

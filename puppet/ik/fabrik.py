@@ -14,6 +14,7 @@ import time
 from collections.abc import Sequence
 
 from puppet.ik import rot
+from puppet.ik.ccd import CcdChain
 from puppet.ik.kin import RigKinematics
 from puppet.ik.rot import Vec
 
@@ -113,15 +114,10 @@ class Fabrik:
             new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
             stalled = new_err > err * (1.0 - 1e-3)  # under 0.1 % better
             err = new_err
-            if (
-                stalled
-                and err > tol
-                and not bent
-                and to_target < self.reach
-                and self._straight_towards(tx, ty, tz)
-            ):
-                # A straight chain and a target on its line: every pass slides the
-                # points along the line. Bend the middle a little and go on.
+            if stalled and err > tol and not bent and to_target < self.reach and self._straight():
+                # Reachable but stuck: typically a straight chain and a target on or
+                # near its line, where every pass slides the points along the line.
+                # Bend the middle and go on.
                 self._bend()
                 bent = True
                 err = math.inf  # the bend may cost before it pays: no stall check next
@@ -132,21 +128,15 @@ class Fabrik:
         self.error = err
         return err <= tol
 
-    def _straight_towards(self, tx: float, ty: float, tz: float) -> bool:
+    def _straight(self) -> bool:
+        """All points within 1 % of the reach of the root–end line."""
         x, y, z = self.x, self.y, self.z
         n = len(self.lengths)
-        chord = rot.norm((x[n] - x[0], y[n] - y[0], z[n] - z[0]))
-        reach_to = rot.norm((tx - x[0], ty - y[0], tz - z[0]))
-        return (
-            chord > self.reach * (1.0 - 1e-6)
-            or reach_to > 0.0
-            and rot.norm(
-                rot.cross(
-                    rot.normalize((x[n] - x[0], y[n] - y[0], z[n] - z[0])),
-                    rot.normalize((tx - x[0], ty - y[0], tz - z[0])),
-                )
-            )
-            < 1e-6
+        u = _fallback((x[n] - x[0], y[n] - y[0], z[n] - z[0]))
+        limit = 0.01 * self.reach
+        return all(
+            rot.norm(rot.reject((x[i] - x[0], y[i] - y[0], z[i] - z[0]), u)) < limit
+            for i in range(1, n)
         )
 
     def _bend(self) -> None:
@@ -192,7 +182,12 @@ def _into_cone(u: Vec, axis: Vec, cos_max: float) -> Vec:
 
 
 class FabrikChain:
-    """FABRIK on a rig chain, written back into joint angles from root to tip."""
+    """FABRIK on a rig chain, written back into joint angles from root to tip.
+
+    FABRIK's points know bone lengths but not joint limits; when the written
+    pose stops improving because limits hold it back, a few CCD sweeps (which
+    step within limits) finish the tick.
+    """
 
     def __init__(
         self,
@@ -213,6 +208,7 @@ class FabrikChain:
         self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
         self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
         self.rounds = rounds
+        self.ccd = CcdChain(kin, joints, tolerance=tolerance, max_iterations=max_iterations)
         self.error = 0.0
         self.iterations = 0
 
@@ -236,9 +232,16 @@ class FabrikChain:
             total += self.fabrik.iterations
             self._write_back()
             tip = self.kin.world(self.joints[-1])[1]
-            self.error = rot.norm(rot.sub(tip, target))
+            before, self.error = self.error if round_ else math.inf, rot.norm(rot.sub(tip, target))
             converged = self.error <= self.fabrik.tolerance
             if converged or self.fabrik.iterations == 0:
+                break
+            if self.error > 0.9 * before:
+                # The points ask for more than the joint limits give: finish in
+                # joint space, where limits are part of the step.
+                converged = self.ccd.solve(target, deadline)
+                total += self.ccd.iterations
+                self.error = self.ccd.error
                 break
         self.iterations = total
         return converged

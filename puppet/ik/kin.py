@@ -59,6 +59,14 @@ class RigKinematics:
                     )
                 )
             self.dofs.append(tuple(dofs))
+        # Per joint: its rotation dofs, and their Euler order when they are three
+        # distinct principal axes (a ball joint), else "".
+        self._rot_layout: list[tuple[tuple[Dof, ...], str]] = []
+        for joint_dofs in self.dofs:
+            rots = tuple(d for d in joint_dofs if d.rotation)
+            ids = [d.axis_id for d in rots]
+            ball = len(rots) == 3 and GENERAL not in ids and len(set(ids)) == 3
+            self._rot_layout.append((rots, "".join("xyz"[i] for i in ids) if ball else ""))
         self.subtree: list[frozenset[int]] = [frozenset() for _ in range(n)]
         for j in reversed(range(n)):
             below = {j}
@@ -126,18 +134,16 @@ class RigKinematics:
         Ball joints take the Euler angles nearest their current values; a hinge
         takes the twist of ``r`` about its axis. Limits are always enforced.
         """
-        rots = [d for d in self.dofs[joint] if d.rotation]
+        rots, order = self._rot_layout[joint]
         if not rots:
             return
-        if (
-            len(rots) == 3
-            and all(d.axis_id != GENERAL for d in rots)
-            and (len({d.axis_id for d in rots}) == 3)
-        ):
-            order = "".join("xyz"[d.axis_id] for d in rots)
-            angles = rot.euler_from_mat(r, order, tuple(q[d.index] for d in rots))
-            for d, a in zip(rots, angles):
-                q[d.index] = min(max(a, d.lower), d.upper)
+        if order:
+            a, b, c = rots
+            ia, ib, ic = a.index, b.index, c.index
+            x, y, z = rot.euler_from_mat(r, order, (q[ia], q[ib], q[ic]))
+            q[ia] = a.lower if x < a.lower else a.upper if x > a.upper else x
+            q[ib] = b.lower if y < b.lower else b.upper if y > b.upper else y
+            q[ic] = c.lower if z < c.lower else c.upper if z > c.upper else z
             return
         if len(rots) == 1:
             d = rots[0]
@@ -146,9 +152,9 @@ class RigKinematics:
         # Unusual layouts: give each axis its twist in turn (approximate).
         rest = r
         for d in rots:
-            a = min(max(hinge_angle(rest, d.axis, q[d.index]), d.lower), d.upper)
-            q[d.index] = a
-            rest = rot.mul(rot.axis_angle(d.axis, -a), rest)
+            angle = min(max(hinge_angle(rest, d.axis, q[d.index]), d.lower), d.upper)
+            q[d.index] = angle
+            rest = rot.mul(rot.axis_angle(d.axis, -angle), rest)
 
 
 def hinge_angle(r: Mat, axis: Vec, near: float) -> float:

@@ -188,6 +188,11 @@ def euler_to_mat(order: str, angles: tuple[float, ...]) -> Mat:
     return r
 
 
+_ORDER = {o: ("xyz".index(o[0]), "xyz".index(o[1]), "xyz".index(o[2])) for o in
+          ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")}  # fmt: skip
+_TAU = 2.0 * math.pi
+
+
 def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) -> tuple[float, ...]:
     """Angles (a, b, c) with ``R = R_order[0](a) · R_order[1](b) · R_order[2](c)``.
 
@@ -195,20 +200,27 @@ def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) ->
     ``near`` is returned, so a joint that moves smoothly never flips between
     ticks; at gimbal lock the first angle keeps its ``near`` value.
     """
-    i, j, k = ("xyz".index(order[0]), "xyz".index(order[1]), "xyz".index(order[2]))
+    i, j, k = _ORDER[order]
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
     rik = sign * r[3 * i + k]
     b = math.asin(max(-1.0, min(1.0, rik)))
     if abs(rik) < 1.0 - 1e-9:
         a = math.atan2(-sign * r[3 * j + k], r[3 * k + k])
         c = math.atan2(-sign * r[3 * i + j], r[3 * i + i])
-        first = (a, b, c)
-        second = (a + math.pi, math.pi - b, c + math.pi)
         if near is None:
-            return first
-        return min(
-            (_wrap_near(first, near), _wrap_near(second, near)), key=lambda s: _dist(s, near)
-        )
+            return (a, b, c)
+        na, nb, nc = near
+        tau = _TAU
+        a1 = a + tau * round((na - a) / tau)
+        b1 = b + tau * round((nb - b) / tau)
+        c1 = c + tau * round((nc - c) / tau)
+        a2, b2, c2 = a + math.pi, math.pi - b, c + math.pi
+        a2 += tau * round((na - a2) / tau)
+        b2 += tau * round((nb - b2) / tau)
+        c2 += tau * round((nc - c2) / tau)
+        d1 = (a1 - na) ** 2 + (b1 - nb) ** 2 + (c1 - nc) ** 2
+        d2 = (a2 - na) ** 2 + (b2 - nb) ** 2 + (c2 - nc) ** 2
+        return (a1, b1, c1) if d1 <= d2 else (a2, b2, c2)
     # Gimbal lock: only a ± c is determined; keep a where it was.
     a = near[0] if near is not None else 0.0
     ra = post_rotate(IDENTITY, i, a)
@@ -224,10 +236,6 @@ def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) ->
 def _wrap_near(angles: tuple[float, ...], near: tuple[float, ...]) -> tuple[float, ...]:
     tau = 2.0 * math.pi
     return tuple(a + tau * round((n - a) / tau) for a, n in zip(angles, near))
-
-
-def _dist(a: tuple[float, ...], b: tuple[float, ...]) -> float:
-    return sum((x - y) * (x - y) for x, y in zip(a, b))
 
 
 def wrap_near(angle: float, near: float) -> float:

@@ -268,6 +268,39 @@ class _ParentItem(_Item):
         return err <= 1e-4, err, 1
 
 
+def _reads(item: _Item) -> set[int]:
+    """Joints whose solved transform ``item`` reads (a source, a goal's space)."""
+    out: set[int] = set()
+    for g in (item.goal, *item.extra):
+        if g is not None and g.space >= 0:
+            out.add(g.space)
+    if isinstance(item, _OrientItem) and item.source >= 0:
+        out.add(item.source)
+    if isinstance(item, _ParentItem):
+        out.add(item.solver.source)
+    return out
+
+
+def _solve_order(items: list[_Item], kin: RigKinematics) -> list[_Item]:
+    """Ancestors first; an item that reads a joint runs after the items moving it."""
+    depth = kin.skeleton.depth
+    level = [int(depth[it.top]) for it in items]
+    reads = [_reads(it) for it in items]
+    for _ in range(len(items)):
+        changed = False
+        for i, it in enumerate(items):
+            for k, other in enumerate(items):
+                moves_what_it_reads = k != i and any(j in kin.subtree[other.top] for j in reads[i])
+                below = it.top in kin.subtree[other.top] - {other.top}  # no cycles
+                if moves_what_it_reads and level[i] <= level[k] and not below:
+                    level[i] = level[k] + 1
+                    changed = True
+        if not changed:
+            break
+    order = sorted(range(len(items)), key=lambda i: (level[i], i))
+    return [items[i] for i in order]
+
+
 class IkStage:
     """What ``build_ik`` returns: ``coordinates``, ``values``, ``solve(pose, dt)``."""
 
@@ -308,12 +341,11 @@ class IkStage:
             names.append(f"ik.{con.name}.weight")
             defaults.append(con.weight)
             items.append(item)
-        depth = skeleton.depth
-        order = sorted(range(len(items)), key=lambda i: (int(depth[items[i].top]), i))
-        self.items = [items[i] for i in order]
+        self.items = _solve_order(items, self.kin)
         self.coordinates: tuple[str, ...] = tuple(names)
         self.values = np.array(defaults, dtype=float)
         self._defaults = self.values.copy()
+        self._default_list = self._defaults.tolist()
         self.budget_s = section.budget_s
         self._stamp = 0
         self._out: list[float] | None = None
@@ -354,6 +386,8 @@ class IkStage:
             fk = [r if v == o else v for v, o, r in zip(fk, out, ref)]
         q = list(fk)
         values = self.values.tolist()
+        if not all(map(math.isfinite, values)):  # a NaN from upstream: use the defaults there
+            values = [v if math.isfinite(v) else d for v, d in zip(values, self._default_list)]
         kin = self.kin
         kin.begin(q)
         self._stamp += 1

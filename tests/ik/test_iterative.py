@@ -3,6 +3,7 @@ unreachable targets, continuity, objectives, time budget."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -58,7 +59,7 @@ def test_fabrik_keeps_bone_lengths(target: rot.Vec) -> None:
     fab = Fabrik(pts, max_iterations=300)
     fab.solve(target)
     got = fab.points()
-    for a, b in zip(got, got[1:]):
+    for a, b in itertools.pairwise(got):
         assert math.isclose(rot.norm(rot.sub(a, b)), 0.1, abs_tol=1e-9)
     assert got[0] == (0.0, 0.0, 0.0)
     if 0.15 < rot.norm(target) < 0.55:  # (folded tight, FABRIK converges slowly)
@@ -77,8 +78,8 @@ def test_fabrik_cone_is_respected() -> None:
     fab.cone_cos = [None] + [cos_max] * 4
     fab.solve((0.3, 0.1, 0.0))
     pts = fab.points()
-    dirs = [rot.normalize(rot.sub(b, a)) for a, b in zip(pts, pts[1:])]
-    for u, v in zip(dirs, dirs[1:]):
+    dirs = [rot.normalize(rot.sub(b, a)) for a, b in itertools.pairwise(pts)]
+    for u, v in itertools.pairwise(dirs):
         assert rot.dot(u, v) >= cos_max - 1e-9
 
 
@@ -197,7 +198,7 @@ def test_dls_orientation_and_several_goals() -> None:
     joints = set(sk.chain("spine", "wrist_l")) | set(sk.chain("spine", "wrist_r"))
     dls = DlsSolver(kin, sorted(joints), goals, max_iterations=100, rotation_tolerance=1e-4)
     assert dls.solve()
-    r, p = kin.world(i["wrist_l"])
+    r, _p = kin.world(i["wrist_l"])
     assert rot.angle_of(rot.mul(want, rot.transpose(r))) < 1e-4
     assert rot.norm(rot.sub(kin.world(i["wrist_r"])[1], (-0.45, 1.35, 0.2))) < 1e-4
 
@@ -218,7 +219,7 @@ def _snake_with(objectives: Objectives) -> tuple[RigKinematics, list[int], DlsSo
 
 @pytest.mark.parametrize("name", ["rest", "gravity", "elevation", "velocity"])
 def test_null_space_objectives_leave_the_task_alone(name: str) -> None:
-    kin, joints, dls = _snake_with(Objectives(**{name: 0.5}))
+    kin, _joints, dls = _snake_with(Objectives(**{name: 0.5}))
     assert dls.error < 1e-3
     assert within_limits(kin)
 
@@ -236,7 +237,7 @@ def test_null_space_objectives_do_what_they_say() -> None:
 
     def downness(kin: RigKinematics) -> float:
         pts = [kin.world(j)[1] for j in joints]
-        return sum(rot.normalize(rot.sub(b, a))[1] for a, b in zip(pts, pts[1:]) if a != b)
+        return sum(rot.normalize(rot.sub(b, a))[1] for a, b in itertools.pairwise(pts) if a != b)
 
     hang, _, _ = _snake_with(Objectives(gravity=1.0))
     assert downness(hang) < downness(plain) - 1e-3

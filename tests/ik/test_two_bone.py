@@ -95,7 +95,7 @@ def test_rig_chain_matches_numeric_solution() -> None:
 @settings(max_examples=80)
 @given(point)
 def test_rig_chain_never_violates_limits(offset: rot.Vec) -> None:
-    kin, chain, i = arm()
+    kin, chain, _i = arm()
     sk = kin.skeleton
     target = rot.add((0.2, 1.45, 0.0), rot.scale(offset, 0.8))
     chain.solve(target)
