@@ -104,7 +104,7 @@ class StatusDisplay:
         """Keys post events: the recorder and other sinks act on them at the next tick."""
         now = self.daemon.clock.now()
         if key == "r":
-            self.daemon.post_event(Event("record", now, {"action": "toggle"}))
+            self.daemon.post_event(Event("record.toggle", now))
         elif key == "m":
             self.daemon.post_event(Event("marker", now, {"label": "key"}))
         elif key == "q" and self.on_quit is not None:

@@ -34,6 +34,6 @@ def test_keys_post_record_and_marker_events() -> None:
     display.handle_key("m")
     display.handle_key("q")
     tick = daemon.pipeline.step(daemon.clock.now())
-    assert [e.kind for e in tick.events] == ["record", "marker"]
+    assert [e.kind for e in tick.events] == ["record.toggle", "marker"]
     assert quit_called == [1]
     assert daemon.pipeline.step(daemon.clock.now()).events == ()
