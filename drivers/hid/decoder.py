@@ -197,7 +197,7 @@ def _compile_extract(slots: Sequence[Slot], check: _Check | None = None) -> Call
     if check is not None:
         lines.append("    return reject(data)")
     exec("\n".join(lines), namespace)
-    return namespace["extract"]  # type: ignore[no-any-return]
+    return namespace["extract"]  # type: ignore[return-value]
 
 
 def _concatenate(segments: list[str], n_aligned: int) -> str:
@@ -337,12 +337,12 @@ class Decoder:
         if len(checked) == 1:
             return next(iter(checked.values()))
         if not checked:
-            return self._reject  # type: ignore[return-value]
+            return self._reject
         get, reject = checked.get, self._reject
 
         def decode(data: bytes) -> tuple[int, tuple[int, ...]] | None:
             fn = get(data[0]) if data else None
-            return fn(data) if fn is not None else reject(data)  # type: ignore[func-returns-value]
+            return fn(data) if fn is not None else reject(data)
 
         return decode
 
