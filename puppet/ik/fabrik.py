@@ -14,7 +14,7 @@ import time
 from collections.abc import Sequence
 
 from puppet.ik import rot
-from puppet.ik.ccd import CcdChain
+from puppet.ik.dls import DlsGoal, DlsSolver
 from puppet.ik.kin import RigKinematics
 from puppet.ik.rot import Vec
 
@@ -185,8 +185,8 @@ class FabrikChain:
     """FABRIK on a rig chain, written back into joint angles from root to tip.
 
     FABRIK's points know bone lengths but not joint limits; when the written
-    pose stops improving because limits hold it back, a few CCD sweeps (which
-    step within limits) finish the tick.
+    pose stops improving because limits hold it back, a few damped least
+    squares steps (which respect limits) finish the tick.
     """
 
     def __init__(
@@ -208,7 +208,9 @@ class FabrikChain:
         self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
         self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
         self.rounds = rounds
-        self.ccd = CcdChain(kin, joints, tolerance=tolerance, max_iterations=max_iterations)
+        self.finish = DlsSolver(
+            kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance, max_iterations=max_iterations
+        )
         self.error = 0.0
         self.iterations = 0
 
@@ -239,9 +241,10 @@ class FabrikChain:
             if self.error > 0.9 * before:
                 # The points ask for more than the joint limits give: finish in
                 # joint space, where limits are part of the step.
-                converged = self.ccd.solve(target, deadline)
-                total += self.ccd.iterations
-                self.error = self.ccd.error
+                self.finish.goals[0].position = target
+                converged = self.finish.solve(deadline)
+                total += self.finish.iterations
+                self.error = self.finish.error
                 break
         self.iterations = total
         return converged
