@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import Literal
 
 from drivers.hid.channels import plan_channels
-from drivers.hid.decoder import Decoder, Slot
+from drivers.hid.decoder import CompiledReport, Decoder, Slot
 from drivers.hid.descriptor import parse_descriptor
 from drivers.hid.profiles import find_profile
 from drivers.hid.recording import Recording, load_descriptor_source, read_recording
 from mocks.hid.device import DeviceInfo, MockHidDevice
-from mocks.hid.encode import encode_values
+from mocks.hid.encode import denormalize, encode, rest_value
 
 RECORDINGS = Path(__file__).parent / "recordings"
 
@@ -127,12 +127,15 @@ def script_events(
     """Reports at ``rate_hz`` with the named channels following their waves, the rest at rest."""
     decoder = Decoder(parse_descriptor(rec.descriptor))
     plans = plan_channels(decoder, find_profile(profile, rec.vendor_id, rec.product_id), True)
-    targets: list[tuple[int, dict[int, Wave], tuple[Slot, ...]]] = []
+    targets: list[tuple[CompiledReport, dict[Slot, Wave], list[int]]] = []
     known: set[str] = set()
     for rid, plan in plans.items():
-        waves = {s.index: script[n] for s, n in zip(plan.slots, plan.names) if n in script}
+        compiled = decoder.reports[rid]
+        kinds = {s.index: s for s in plan.slots}  # the profile's reading (triggers 0..1)
+        slots = [kinds.get(s.index, s) for s in compiled.slots]
+        waves = {s: script[n] for s, n in zip(plan.slots, plan.names) if n in script}
         known.update(plan.names)
-        targets.append((rid, waves, plan.slots))
+        targets.append((compiled, waves, [rest_value(s) for s in slots]))
     unknown = sorted(set(script) - known)
     if unknown:
         raise KeyError(
@@ -141,9 +144,11 @@ def script_events(
     k = 0
     while True:
         t = k / rate_hz
-        for rid, waves, slots in targets:
-            values = {i: w.at(t) for i, w in waves.items()}
-            yield t, encode_values(decoder.reports[rid], values, slots)
+        for compiled, waves, rest in targets:
+            raw = list(rest)
+            for slot, wave in waves.items():
+                raw[slot.index] = denormalize(slot, wave.at(t))
+            yield t, encode(compiled, raw)
         k += 1
 
 
