@@ -1,0 +1,250 @@
+"""The viewer in its own process, so drawing never holds the loop's GIL.
+
+moderngl does not release the GIL inside GL calls, and a software rasteriser
+(Mesa llvmpipe) does vertex work inside the draw call: drawing on a thread of
+the daemon's process would stall the loop for whole milliseconds. So the
+window (or an offscreen renderer) runs in a spawned child process at lower CPU
+priority, and a feeder thread here sends it the latest tick — a few kB,
+pickled — at the frame rate. The loop itself only ever touches the mailbox.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from puppet.rig.skeleton import Skeleton
+from puppet.sink import Event, Mailbox, SinkContext, Tick
+from puppet.types import DeviceStatus
+from puppet.view.config import ViewSection
+from puppet.view.viewer import view_section
+
+STATS_PERIOD_S = 0.1
+CHILD_NICE = 10
+
+
+@dataclass
+class ViewInit:
+    """What the child needs to build its viewer (picklable)."""
+
+    skeleton: Skeleton
+    section: ViewSection
+    target_names: tuple[str, ...]
+    mode: str = "window"  # or "offscreen" (EGL, no display: benchmarks, tests)
+    size: tuple[int, int] | None = None
+    max_frames: int | None = None
+    mesh_resolution: int | None = None
+
+
+@dataclass
+class Payload:
+    """One tick as the child sees it."""
+
+    tick: Tick
+    channel_names: tuple[str, ...] | None = None  # only when they changed
+    stats: dict[str, float] | None = None
+    events: tuple[Event, ...] = field(default=())
+
+
+def _light_tick(tick: Tick) -> Tick:
+    return Tick(
+        tick.index,
+        tick.time,
+        np.zeros(0),  # q is not drawn
+        np.asarray(tick.world, dtype=np.float32).copy(),
+        np.asarray(tick.targets).copy(),
+        np.asarray(tick.channels).copy(),
+        np.asarray(tick.fresh).copy(),
+        tuple(DeviceStatus(*_status_fields(d)) for d in tick.devices),
+        (),
+    )
+
+
+def _status_fields(d: DeviceStatus) -> tuple[Any, ...]:
+    return (d.name, d.driver, d.health, d.since, d.detail, d.samples, d.errors, d.reconnects,
+            d.rate_hz)  # fmt: skip
+
+
+class ViewerProcess:
+    """Runs the viewer in a child process fed from a mailbox; ``run`` blocks until done."""
+
+    def __init__(
+        self,
+        mailbox: Mailbox,
+        ctx: SinkContext,
+        *,
+        stats: Callable[[], Mapping[str, float]] | None = None,
+        events: Callable[[], Sequence[Event]] | None = None,
+        mode: str = "window",
+        size: tuple[int, int] | None = None,
+        max_frames: int | None = None,
+        mesh_resolution: int | None = None,
+    ) -> None:
+        self.mailbox = mailbox
+        self.ctx = ctx
+        self.stats = stats
+        self.events = events
+        section = view_section(ctx)
+        self.fps = section.fps
+        self.init = ViewInit(
+            ctx.skeleton, section, tuple(ctx.target_names), mode, size, max_frames, mesh_resolution
+        )
+        spawn = mp.get_context("spawn")
+        self._conn, child_conn = spawn.Pipe()
+        self.result: dict[str, float] = {}
+        self.process = spawn.Process(
+            target=_child_main, args=(child_conn, self.init), name="puppet-viewer", daemon=True
+        )
+
+    def run(self, stop_event: threading.Event) -> dict[str, float]:
+        """Start the child, feed it until it exits or ``stop_event`` is set; returns its
+        frame statistics. Closing the window sets ``stop_event``."""
+        self.process.start()
+        names: tuple[str, ...] = ()
+        last_index = -1
+        next_stats = 0.0
+        period = 1.0 / self.fps
+        try:
+            while not stop_event.is_set() and self.process.is_alive():
+                t0 = time.perf_counter()
+                tick = self.mailbox.get()
+                if tick is not None and tick.index != last_index:
+                    last_index = tick.index
+                    now_names = tuple(self.ctx.channel_names())
+                    payload = Payload(_light_tick(tick))
+                    if now_names != names:
+                        payload.channel_names = names = now_names
+                    if self.stats is not None and t0 >= next_stats:
+                        payload.stats = dict(self.stats())
+                        next_stats = t0 + STATS_PERIOD_S
+                    if self.events is not None:
+                        payload.events = tuple(self.events())
+                    elif tick.events:
+                        payload.events = tuple(tick.events)
+                    try:
+                        self._conn.send(payload)
+                    except (BrokenPipeError, OSError):
+                        break
+                if self._conn.poll() and not self._receive():
+                    break  # the child hung up
+                time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+            closed_by_user = not stop_event.is_set()
+        finally:
+            with contextlib.suppress(BrokenPipeError, OSError):
+                self._conn.send(None)
+            self.process.join(timeout=5)
+            while self._conn.poll() and self._receive():
+                pass
+            if self.process.is_alive():
+                self.process.terminate()
+        if closed_by_user and self.init.mode == "window":
+            stop_event.set()
+        return self.result
+
+    def _receive(self) -> bool:
+        """Read one message from the child; False once it has hung up."""
+        try:
+            msg = self._conn.recv()
+        except (EOFError, OSError):
+            return False
+        if isinstance(msg, dict):
+            self.result = msg
+        return True
+
+
+class _ChildSource:
+    """The child's view of the parent: a local mailbox plus names and stats."""
+
+    def __init__(self, conn: Any) -> None:
+        self.conn = conn
+        self.mailbox = Mailbox()
+        self.names: tuple[str, ...] = ()
+        self.stats: dict[str, float] = {}
+        self.events: list[Event] = []
+        self.closed = False
+
+    def drain(self) -> None:
+        while not self.closed and self.conn.poll():
+            try:
+                msg = self.conn.recv()
+            except (EOFError, OSError):
+                self.closed = True
+                return
+            if msg is None:
+                self.closed = True
+                return
+            if msg.channel_names is not None:
+                self.names = msg.channel_names
+            if msg.stats is not None:
+                self.stats = msg.stats
+            self.events.extend(msg.events)
+            self.mailbox.put(msg.tick)
+
+    def take_events(self) -> list[Event]:
+        out, self.events = self.events, []
+        return out
+
+
+def _child_main(conn: Any, init: ViewInit) -> None:
+    with contextlib.suppress(OSError):
+        os.nice(CHILD_NICE)  # the loop's process keeps the CPU when cores are scarce
+    source = _ChildSource(conn)
+    if init.mode == "offscreen":
+        result = _offscreen(source, init)
+    else:
+        from puppet.view.app import window_loop
+
+        result = window_loop(source, init)
+    with contextlib.suppress(BrokenPipeError, OSError):
+        conn.send(result)
+
+
+def _offscreen(source: _ChildSource, init: ViewInit) -> dict[str, float]:
+    from puppet.view.headless import egl_context
+    from puppet.view.viewer import Viewer
+
+    gl = egl_context()
+    size = init.size or (init.section.width, init.section.height)
+    viewer = Viewer(
+        gl, init.skeleton, init.section, channel_names=lambda: source.names,
+        target_names=init.target_names, stats=lambda: source.stats,
+        mesh_resolution=init.mesh_resolution,
+    )  # fmt: skip
+    fbo = gl.framebuffer(
+        color_attachments=[gl.renderbuffer(size, 4)], depth_attachment=gl.depth_renderbuffer(size)
+    )
+    period = 1.0 / init.section.fps
+    frames = 0
+    times: list[float] = []
+    while not source.closed:
+        t0 = time.perf_counter()
+        source.drain()
+        viewer.feed_events(source.take_events())
+        viewer.draw(source.mailbox, size, fbo)
+        gl.finish()
+        times.append(time.perf_counter() - t0)
+        frames += 1
+        if init.max_frames is not None and frames >= init.max_frames:
+            break
+        time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+    return frame_summary(times)
+
+
+def frame_summary(times: Sequence[float]) -> dict[str, float]:
+    if not times:
+        return {"frames": 0}
+    a = np.asarray(times)
+    return {
+        "frames": len(a),
+        "render_ms_p50": float(np.percentile(a, 50) * 1e3),
+        "render_ms_p99": float(np.percentile(a, 99) * 1e3),
+        "fps_capable": float(1.0 / max(float(np.mean(a)), 1e-9)),
+    }
