@@ -51,7 +51,7 @@ def _imu_frames(n: int) -> list[Any]:
     import can
     import cantools
 
-    db = cantools.database.load_file(str(CONFIGS / "can" / "sensors.dbc"))
+    db: Any = cantools.database.load_file(str(CONFIGS / "can" / "sensors.dbc"))
     msg = db.get_message_by_name("imu_orientation")
     payloads = [
         msg.encode({"roll": (c % 90) - 45.0, "pitch": 1.5, "yaw": -3.0, "status": 1, "counter": c})

@@ -33,8 +33,9 @@ class CanopenImu:
         self.network = canopen.Network()  # no bus: the mock's transport carries frames
         self.node = canopen.LocalNode(node_id, str(eds))
         self.network.add_node(self.node)
-        self.node.tpdo.read(from_od=True)
-        self.maps = [m for m in self.node.tpdo.map.values() if m.enabled and m.map]
+        tpdo: Any = self.node.tpdo
+        tpdo.read(from_od=True)
+        self.maps = [m for m in tpdo.map.values() if m.enabled and m.map]
         self.operational = autostart
         self.tilt_deg = tilt_deg
         self.period_s = period_s

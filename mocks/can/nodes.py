@@ -44,7 +44,7 @@ class SensorNodes:
     ) -> None:
         import cantools
 
-        self.db = cantools.database.load_file(str(DBC_PATH), strict=True)
+        self.db: Any = cantools.database.load_file(str(DBC_PATH), strict=True)
         self.tilt_deg = tilt_deg
         self.period_s = period_s
         self._lock = threading.Lock()
