@@ -199,6 +199,7 @@ def cmd_describe(args: argparse.Namespace) -> int:
     lengths = ", ".join(
         f"{r.kind.value} {r.report_id}: {r.byte_length} bytes"
         for kind in ReportKind
+        if args.kind in ("all", kind.value)
         for r in desc.of_kind(kind)
     )
     ids = "with report IDs" if desc.numbered else "no report IDs"
