@@ -182,3 +182,14 @@ def test_encode_decode_round_trip_on_real_descriptors(data):
         for s in compiled.slots
     ]
     assert decoder.decode(encode(compiled, raw)) == (1, tuple(raw))
+
+
+def test_huge_interleaved_report_compiles_and_round_trips():
+    # 2000 × (8-bit aligned + 4-bit + 4-bit): thousands of segments in one generated function
+    d = usage_page(1) + usage(5) + COLLECTION_APP + logical(0, 15) + usage(0x30)
+    d += (report(8, 1) + input_(2) + report(4, 2) + input_(2)) * 2000 + END
+    decoder = Decoder(parse_descriptor(d))
+    compiled = decoder.reports[0]
+    assert len(compiled.slots) == 6000 and compiled.length == 4000
+    raw = [(i * 7) % 16 for i in range(6000)]
+    assert decoder.decode(encode(compiled, raw)) == (0, tuple(raw))
