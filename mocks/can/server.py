@@ -29,12 +29,15 @@ from puppet.config.schema import Where, opt
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 IDLE_POLL_S = 0.005
+UDP_GROUP = "239.74.163.2"  # python-can's default IPv4 group; link-local scope only
 
 
 @dataclass(frozen=True)
 class CanMockOptions:
     transport: Literal["virtual", "slcan", "udp_multicast"] = "virtual"
-    channel: str = opt("", doc="virtual channel or multicast group; default: puppet-<name>")
+    channel: str = opt(
+        "", doc="virtual channel (default puppet-<name>) or multicast group (default 239.74.163.2)"
+    )
     process: bool = opt(False, doc="run the nodes in a separate process (slcan or udp_multicast)")
     imu: bool = True
     imu_rate_hz: float = opt(1000.0, min=1.0, max=10000.0)
@@ -99,7 +102,8 @@ class CanNodeMock:
         if o.transport == "slcan":
             self.transport = SlcanTransport(self.name)
         else:
-            self.transport = BusTransport(o.transport, o.channel or f"puppet-{self.name}")
+            default = f"puppet-{self.name}" if o.transport == "virtual" else UDP_GROUP
+            self.transport = BusTransport(o.transport, o.channel or default)
         endpoint = self.transport.start()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name=f"mock-can:{self.name}", daemon=True)
