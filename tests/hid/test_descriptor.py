@@ -269,3 +269,11 @@ def test_mixed_numbered_and_unnumbered_reports_are_rejected():
     d += short(1, 8, 1) + input_(2) + END
     with pytest.raises(DescriptorError, match="some reports have report IDs"):
         parse_descriptor(d)
+
+
+def test_delimiter_keeps_the_first_alternative():
+    d = usage_page(1) + usage(5) + COLLECTION_APP + logical(0, 1)
+    d += short(2, 10, 1) + usage(0x30) + usage(0x31) + short(2, 10, 0)  # alternatives: X or Y
+    d += usage(0x32) + report(1, 2) + input_(2) + report(6, 1) + input_(1) + END
+    f = parse_descriptor(d).input_reports[0].fields[0]
+    assert f.value_usages() == (0x00010030, 0x00010032)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -92,3 +94,23 @@ def test_random_items(raw, reports):
 @given(st.integers(0, len(DS4)), st.binary(min_size=1, max_size=8), st.binary(max_size=70))
 def test_mutated_real_descriptor(at, patch, report):
     _check(DS4[:at] + patch + DS4[at + len(patch) :], [report, b"\x01" + report])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=200))
+def test_recording_parser_raises_only_its_error(text):
+    from drivers.hid.recording import RecordingError, parse_recording
+
+    with contextlib.suppress(RecordingError):
+        parse_recording(text)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=64), st.sampled_from([" ", "", ":", ", "]))
+def test_hex_round_trip(data, sep):
+    from drivers.hid.recording import parse_hex
+
+    text = (
+        sep.join(f"{b:02x}" for b in data) if sep != ", " else ", ".join(f"0x{b:02x}" for b in data)
+    )
+    assert parse_hex(text) == data
