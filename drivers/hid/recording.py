@@ -41,6 +41,13 @@ def _hex_bytes(tokens: list[str], where: str) -> bytes:
         raise RecordingError(f"{where}: not hex bytes ({exc})") from None
 
 
+def _hex_bytes_words(tokens: list[str], where: str) -> list[int]:
+    try:
+        return [int(t, 16) for t in tokens]
+    except ValueError:
+        raise RecordingError(f"{where}: not hex numbers: {' '.join(tokens)!r}") from None
+
+
 def parse_recording(text: str, source: str = "<recording>") -> list[Recording]:
     """All devices in a hid-recorder text."""
     devices: list[Recording] = []
@@ -55,7 +62,7 @@ def parse_recording(text: str, source: str = "<recording>") -> list[Recording]:
             if not parts:
                 raise RecordingError(f"{where}: empty R: line")
             data = _hex_bytes(parts[1:], where)
-            if int(parts[0]) != len(data):
+            if not parts[0].isdigit() or int(parts[0]) != len(data):
                 raise RecordingError(f"{where}: R: says {parts[0]} bytes, has {len(data)}")
             devices.append(Recording(data))
             continue
@@ -71,7 +78,8 @@ def parse_recording(text: str, source: str = "<recording>") -> list[Recording]:
         elif tag == "I":
             if len(parts) != 3:
                 raise RecordingError(f"{where}: I: needs bus, vendor and product")
-            dev.bus, dev.vendor_id, dev.product_id = (int(p, 16) for p in parts)
+            bus, vid, pid = _hex_bytes_words(parts, where)
+            dev.bus, dev.vendor_id, dev.product_id = bus, vid, pid
         else:
             if len(parts) < 2:
                 raise RecordingError(f"{where}: E: needs a time and a length")

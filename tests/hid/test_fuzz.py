@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from drivers.hid.channels import plan_channels
@@ -98,6 +98,10 @@ def test_mutated_real_descriptor(at, patch, report):
 
 @settings(max_examples=200, deadline=None)
 @given(st.text(max_size=200))
+@example("R: abc")
+@example("R: 1 01\nI: 3 zz 1")
+@example("R: 1 01\nE: x 1 01")
+@example("E: 0.1 1 01")
 def test_recording_parser_raises_only_its_error(text):
     from drivers.hid.recording import RecordingError, parse_recording
 
