@@ -27,7 +27,7 @@ BLEND = 0.3
 
 SKIN = (0.87, 0.70, 0.58)
 SHIRT = (0.25, 0.45, 0.75)
-TROUSERS = (0.22, 0.24, 0.32)
+TROUSERS = (0.33, 0.38, 0.55)
 SHOES = (0.35, 0.20, 0.12)
 
 # Radii (metres) for the demo rig's segments, by owning joint; other rigs get

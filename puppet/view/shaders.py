@@ -58,7 +58,7 @@ void main() {
     vec3 l = normalize(light_pos - v_world);
     float key = abs(dot(n, l));
     float sky = 0.5 + 0.5 * n.y;
-    vec3 c = v_color * (0.25 + 0.15 * sky + 0.7 * key);
+    vec3 c = v_color * (0.4 + 0.15 * sky + 0.55 * key);
     f_color = vec4(c, 1.0);
 }
 """
