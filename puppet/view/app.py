@@ -135,9 +135,10 @@ def window_loop(source: Any, init: Any) -> dict[str, float]:
             spare = frame_budget - (time.perf_counter() - now)
             if spare > 0:
                 time.sleep(spare)
+        closed = bool(glfw.window_should_close(window))
         viewer.renderer.release()
         glfw.destroy_window(window)
-        return frame_summary(times)
+        return {**frame_summary(times), "closed_by_user": float(closed)}
     finally:
         glfw.terminate()
 

@@ -136,7 +136,6 @@ class ViewerProcess:
                 if self._conn.poll() and not self._receive():
                     break  # the child hung up
                 time.sleep(max(0.0, period - (time.perf_counter() - t0)))
-            closed_by_user = not stop_event.is_set()
         finally:
             with contextlib.suppress(BrokenPipeError, OSError):
                 self._conn.send(None)
@@ -145,8 +144,8 @@ class ViewerProcess:
                 pass
             if self.process.is_alive():
                 self.process.terminate()
-        if closed_by_user and self.init.mode == "window":
-            stop_event.set()
+        if self.result.get("closed_by_user"):
+            stop_event.set()  # closing the window ends the run
         return self.result
 
     def _receive(self) -> bool:
