@@ -56,7 +56,7 @@ def test_demo_runs_and_joints_move() -> None:
     qs = np.array([t.q for t in sink.ticks])
     sk = daemon.pipeline.skeleton
     moved = {sk.dof_names[i] for i in np.flatnonzero(qs.max(0) - qs.min(0) > 0.05)}
-    assert {"head.y", "shoulder_r.z", "elbow_r", "jaw"} <= moved
+    assert {"head.y", "shoulder_r.z", "elbow_r", "jaw", "elbow_l", "chest.x"} <= moved  # signal, waldo, CAN
     assert np.all(qs >= sk.lower - 1e-12) and np.all(qs <= sk.upper + 1e-12)
     assert all(d["samples"] > 100 for d in summary["devices"])
 
