@@ -251,12 +251,7 @@ def character_mesh(skeleton: Skeleton, resolution: int = 3) -> Mesh:
 
 def mesh_with_triangles(skeleton: Skeleton, at_least: int) -> Mesh:
     """The coarsest character mesh with at least ``at_least`` triangles."""
-    res = 1
-    mesh = character_mesh(skeleton, res)
-    while mesh.n_triangles < at_least:
-        res += 1
-        mesh = character_mesh(skeleton, res)
-    return mesh
+    return character_mesh(skeleton, resolution_for(skeleton, at_least))
 
 
 def skin_matrices(world: np.ndarray, inverse_bind: np.ndarray) -> np.ndarray:
@@ -275,3 +270,11 @@ def skin_cpu(mesh: Mesh, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = np.einsum("nij,nj->ni", blended[:, :3, :3], mesh.normals.astype(float))
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     return p, n
+
+
+def resolution_for(skeleton: Skeleton, triangles: int) -> int:
+    """The smallest ``resolution`` whose character mesh has at least ``triangles``."""
+    res = 1
+    while character_mesh(skeleton, res).n_triangles < triangles:
+        res += 1
+    return res
