@@ -92,10 +92,12 @@ def _capsule_profile(
     z_start = radius * np.sin(hemi)
     r_start = radius * np.cos(hemi)
     n_start = np.sin(hemi)
-    body = np.linspace(0.0, length, 2 * res + 1)[1:-1]
-    z = np.concatenate([z_start, body, length - z_start[::-1]])
-    r = np.concatenate([r_start, np.full(len(body), radius), r_start[::-1]])
-    nz = np.concatenate([n_start, np.zeros(len(body)), -n_start[::-1]])
+    body = np.linspace(0.0, length, 2 * res + 1)[1:-1] if length > 0.0 else np.zeros(0)
+    # A zero-length capsule (a sphere) shares its equator ring between both halves.
+    k = 1 if length <= 0.0 else 0
+    z = np.concatenate([z_start, body, (length - z_start[::-1])[k:]])
+    r = np.concatenate([r_start, np.full(len(body), radius), r_start[::-1][k:]])
+    nz = np.concatenate([n_start, np.zeros(len(body)), -n_start[::-1][k:]])
     return z, r, nz
 
 

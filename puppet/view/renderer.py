@@ -168,7 +168,11 @@ class Renderer:
             self._bones_ubo.bind_to_uniform_block(0)
             self._skinned["view_proj"].write(vp)
             self._skinned["light_pos"].value = light
+            # The character is closed and wound counter-clockwise outside: cull its backs
+            # (halves the rasteriser's work on software GL).
+            self.ctx.enable(mgl.CULL_FACE)
             self._mesh_vao.render(mgl.TRIANGLES)
+            self.ctx.disable(mgl.CULL_FACE)
         elif layers.bones:
             self._tri_stream.draw(
                 geometry.bone_octahedra(world, self.skeleton.parents), mgl.TRIANGLES

@@ -97,3 +97,14 @@ def test_resolution_scales_triangles(skeleton: Skeleton) -> None:
     big = character_mesh(skeleton, 4).n_triangles
     assert big > 6 * small
     assert mesh_with_triangles(skeleton, 20_000).n_triangles >= 20_000
+
+
+def test_triangles_are_wound_counter_clockwise_outward(skeleton: Skeleton) -> None:
+    # The renderer culls back faces; that is only right if every face is CCW seen from outside.
+    mesh = character_mesh(skeleton, 3)
+    p = mesh.positions[mesh.indices].astype(float)
+    face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    area = np.linalg.norm(face, axis=1)
+    assert area.min() > 1e-10  # no degenerate triangles padding the count
+    outward = (face * mesh.normals[mesh.indices].mean(axis=1)).sum(axis=1)
+    assert np.all(outward > 0)

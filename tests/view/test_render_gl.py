@@ -46,7 +46,7 @@ CAM = Camera.looking_at(np.array([0.0, 1.0, 3.2]), np.array([0.0, 1.0, 0.0]), fo
 
 
 def _is_model(img: np.ndarray, xy: np.ndarray, radius: int = 1) -> bool:
-    x, y = int(round(xy[0])), int(round(xy[1]))
+    x, y = int(np.rint(xy[0])), int(np.rint(xy[1]))
     patch = img[max(y - radius, 0) : y + radius + 1, max(x - radius, 0) : x + radius + 1]
     return bool(np.any(np.abs(patch.astype(float) - BG).sum(axis=-1) > 30))
 
@@ -134,3 +134,32 @@ def test_puppet_render_writes_pngs(tmp_path: Path) -> None:
            "--duration", "0.2", "--fps", "10", "--size", "96x72", "--bones"]  # fmt: skip
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     assert sorted(p.name for p in frames.iterdir()) == [f"frame_0000{k}.png" for k in range(3)]
+
+
+def test_puppet_render_of_a_take_shows_its_pose(tmp_path: Path, skeleton: Skeleton) -> None:
+    try:
+        from puppet.take import format as fmt
+        from puppet.take.rigdata import skeleton_to_dict
+        from puppet.take.writer import TakeWriter
+    except ImportError as exc:
+        pytest.skip(f"takes not available: {exc}")
+    header = {"format": fmt.FORMAT, "format_version": fmt.FORMAT_VERSION, "name": "t",
+              "rig": skeleton_to_dict(skeleton), "dofs": list(skeleton.dof_names), "targets": []}  # fmt: skip
+    writer = TakeWriter(tmp_path / "t.mcap", header)
+    elbow = skeleton.dof_index["elbow_l"]
+    for k in range(21):  # 2 s at 10 Hz: the elbow bends from 0 to -1.5 rad
+        q = skeleton.rest_q.copy()
+        q[elbow] = -1.5 * k / 20
+        writer.solved(100.0 + k / 10, q, k)
+    take = writer.finish()
+    images = []
+    for t in ("0", "2"):
+        out = tmp_path / f"at{t}.png"
+        cmd = [sys.executable, "-m", "puppet.cli", "render", str(take), "--out", str(out),
+               "--time", t, "--size", "160x120"]  # fmt: skip
+        subprocess.run(cmd, check=True, timeout=120, capture_output=True)
+        from PIL import Image
+
+        images.append(np.asarray(Image.open(out)).astype(float))
+    changed = np.abs(images[0] - images[1]).sum(axis=-1) > 30
+    assert 0.001 < changed.mean() < 0.2  # the arm moved, the rest did not
