@@ -125,6 +125,14 @@ class DlsSolver:
             [g.joint in kin.subtree[self.joints[s]] for s in self._dof_slot] for g in self.goals
         ]
         self.rest = [float(kin.skeleton.rest_q[d.index]) for d in self._dofs]
+        # Per goal: the topmost solved joint above it and the bone length between.
+        self._reach: list[tuple[int, float]] = []
+        for g in self.goals:
+            j, length = g.joint, 0.0
+            while kin.parent[j] in pos:
+                length += rot.norm(kin.offset[j])
+                j = kin.parent[j]
+            self._reach.append((pos[j], length))
         self.iterations = 0
         self.error = 0.0
         self.rotation_error = 0.0
@@ -306,6 +314,12 @@ class DlsSolver:
                     z[k] -= ob.elevation * ay * (below_n[s] + 1) / total
         return z
 
+    def _within_reach(self, ps: list[Vec]) -> bool:
+        for (top, length), g in zip(self._reach, self.goals):
+            if g.position is not None and rot.norm(rot.sub(g.position, ps[top])) < 0.999 * length:
+                return True
+        return False
+
     def _ease_off_limits(self, q: list[float], step: float = 0.05) -> bool:
         moved = False
         for d in self._dofs:
@@ -340,6 +354,7 @@ class DlsSolver:
         lam_scale = 1.0
         it = 0
         escaped = False
+        rejected = 0
         ob_any = self.objectives.any
         while it < self.max_iterations:
             done = max_p <= self.tolerance and max_r <= self.rotation_tolerance
@@ -377,21 +392,27 @@ class DlsSolver:
             t_e, t_e2, t_max_p, t_max_r = self._errors(t_rs, t_ps)
             t_done = t_max_p <= self.tolerance and t_max_r <= self.rotation_tolerance
             if t_e2 <= e2 * (1.0 + 1e-9) or (done and t_done):
+                gain = e2 - t_e2
                 q[:] = trial
                 rs, ps, axes, pivots = t_rs, t_ps, t_axes, t_pivots
                 e, e2, max_p, max_r = t_e, t_e2, t_max_p, t_max_r
                 lam_scale = max(1.0, lam_scale * 0.5)
+                rejected = 0
                 if done:  # converged already: one objective step was all we wanted
                     break
+                if gain < 1e-4 * e2 and escaped:
+                    break  # at the best reachable pose (out of reach, or limits)
             else:
                 lam_scale *= 4.0
-                if lam_scale > 1e6:
-                    break
-            if not escaped and it == 1 and max_p > self.tolerance and t_e2 > e2 * 0.98:
+                rejected += 1
+                if rejected > 2 and escaped:
+                    break  # more damping will not find a better pose
+            if not escaped and max_p > self.tolerance and t_e2 > e2 * 0.98:
                 # Hardly moved: a straight chain pushed along itself, held at a
-                # limit (a straight knee). Ease dofs at a limit inwards, once.
-                escaped = self._ease_off_limits(q)
-                if escaped:
+                # limit (a straight knee). Ease dofs at a limit inwards, once,
+                # but only where bending can help: the target is within reach.
+                escaped = True
+                if self._within_reach(ps) and self._ease_off_limits(q):
                     rs, ps, axes, pivots = self._forward(q)
                     e, e2, max_p, max_r = self._errors(rs, ps)
                     lam_scale = 1.0

@@ -68,6 +68,9 @@ class Fabrik:
         bx, by, bz = x[0], y[0], z[0]
         constrained = self.constrained
         tol = self.tolerance
+        hypot = math.hypot
+        backward = range(n - 1, -1, -1)
+        forward = range(n)
         it = 0
         ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
         err = math.sqrt(ex * ex + ey * ey + ez * ez)
@@ -88,28 +91,45 @@ class Fabrik:
                 break
             it += 1
             # Backward: the end onto the target, each joint pulled along.
+            nx, ny, nz = tx, ty, tz
             x[n], y[n], z[n] = tx, ty, tz
-            for i in range(n - 1, -1, -1):
-                dx, dy, dz = x[i] - x[i + 1], y[i] - y[i + 1], z[i] - z[i + 1]
-                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            for i in backward:
+                dx = x[i] - nx
+                dy = y[i] - ny
+                dz = z[i] - nz
+                d = hypot(dx, dy, dz)
                 if d < 1e-12:  # coincident points: head back towards the root
-                    dx, dy, dz = _fallback((bx - x[i + 1], by - y[i + 1], bz - z[i + 1]))
+                    dx, dy, dz = _fallback((bx - nx, by - ny, bz - nz))
                     d = 1.0
                 k = lengths[i] / d
-                x[i], y[i], z[i] = x[i + 1] + dx * k, y[i + 1] + dy * k, z[i + 1] + dz * k
+                nx += dx * k
+                ny += dy * k
+                nz += dz * k
+                x[i] = nx
+                y[i] = ny
+                z[i] = nz
             # Forward: the root back to its base, constraints applied.
             x[0], y[0], z[0] = bx, by, bz
             if constrained:
                 self._forward_constrained()
             else:
-                for i in range(n):
-                    dx, dy, dz = x[i + 1] - x[i], y[i + 1] - y[i], z[i + 1] - z[i]
-                    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                nx, ny, nz = bx, by, bz
+                for i in forward:
+                    j = i + 1
+                    dx = x[j] - nx
+                    dy = y[j] - ny
+                    dz = z[j] - nz
+                    d = hypot(dx, dy, dz)
                     if d < 1e-12:  # coincident points: head for the target
-                        dx, dy, dz = _fallback((tx - x[i], ty - y[i], tz - z[i]))
+                        dx, dy, dz = _fallback((tx - nx, ty - ny, tz - nz))
                         d = 1.0
                     k = lengths[i] / d
-                    x[i + 1], y[i + 1], z[i + 1] = x[i] + dx * k, y[i] + dy * k, z[i] + dz * k
+                    nx += dx * k
+                    ny += dy * k
+                    nz += dz * k
+                    x[j] = nx
+                    y[j] = ny
+                    z[j] = nz
             ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
             new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
             stalled = new_err > err * (1.0 - 1e-3)  # under 0.1 % better
@@ -208,6 +228,7 @@ class FabrikChain:
         self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
         self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
         self.rounds = rounds
+        self.limit_bound = False
         self.finish = DlsSolver(
             kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance, max_iterations=max_iterations
         )
@@ -225,7 +246,14 @@ class FabrikChain:
         """Points solved, written back as angles; repeated while joint limits or
         hinges leave the written pose short of the target (the budget permitting)."""
         total = 0
-        converged = False
+        tip = self.kin.world(self.joints[-1])[1]
+        self.error = rot.norm(rot.sub(tip, target))
+        converged = self.error <= self.fabrik.tolerance
+        if converged:  # already there (a still target): nothing to do
+            self.iterations = 0
+            return True
+        if self.limit_bound:  # last tick the limits ruled: start where it ended
+            return self._finish(target, deadline, 0)
         for round_ in range(self.rounds):
             if round_ and time.perf_counter() > deadline:
                 break
@@ -234,19 +262,30 @@ class FabrikChain:
             total += self.fabrik.iterations
             self._write_back()
             tip = self.kin.world(self.joints[-1])[1]
-            before, self.error = self.error if round_ else math.inf, rot.norm(rot.sub(tip, target))
+            before, self.error = self.error, rot.norm(rot.sub(tip, target))
             converged = self.error <= self.fabrik.tolerance
             if converged or self.fabrik.iterations == 0:
                 break
             if self.error > 0.9 * before:
                 # The points ask for more than the joint limits give: finish in
                 # joint space, where limits are part of the step.
-                self.finish.goals[0].position = target
-                converged = self.finish.solve(deadline)
-                total += self.finish.iterations
-                self.error = self.finish.error
-                break
+                return self._finish(target, deadline, total)
         self.iterations = total
+        return converged
+
+    def _finish(self, target: Vec, deadline: float, total: int) -> bool:
+        """DLS from here; stays in this mode while the solution rests on a limit."""
+        kin = self.kin
+        self.finish.goals[0].position = target
+        converged = self.finish.solve(deadline)
+        self.iterations = total + self.finish.iterations
+        self.error = self.finish.error
+        q = kin.q
+        self.limit_bound = any(
+            q[d.index] <= d.lower + 1e-6 or q[d.index] >= d.upper - 1e-6
+            for j in self.joints
+            for d in kin.dofs[j]
+        )
         return converged
 
     def _points_from_pose(self) -> None:
@@ -264,15 +303,26 @@ class FabrikChain:
     def _write_back(self) -> None:
         """Points → angles, root first, each bone turned the least way onto its point."""
         kin, q, fab = self.kin, self.kin.q, self.fabrik
-        for i in range(len(self.joints) - 1):
-            j, child = self.joints[i], self.joints[i + 1]
-            r_parent, _ = kin.base(j)
-            r_j, p_j = kin.world(j)
-            have = rot.normalize(rot.sub(kin.world(child)[1], p_j))
+        joints = self.joints
+        kin.forget(joints[0])
+        r_parent, p_parent = kin.base(joints[0])
+        for i in range(len(joints) - 1):
+            j, child = joints[i], joints[i + 1]
+            r_j, p_j = kin.compose(j, r_parent, p_parent, q)
+            have = rot.normalize(rot.apply(r_j, self._child_offset(child)))
             want = rot.normalize(
                 (fab.x[i + 1] - p_j[0], fab.y[i + 1] - p_j[1], fab.z[i + 1] - p_j[2]), have
             )
             turn = rot.from_to(have, want)
             r_local = rot.mul(rot.transpose(r_parent), rot.mul(turn, r_j))
             kin.set_local_rotation(j, r_local, q)
-            kin.forget(j)
+            r_parent, p_parent = kin.compose(j, r_parent, p_parent, q)
+            kin.put(j, (r_parent, p_parent))
+
+    def _child_offset(self, child: int) -> Vec:
+        """The child's position in its parent's frame (offset plus translation dofs)."""
+        o = self.kin.offset[child]
+        for d in self.kin.dofs[child]:
+            if not d.rotation:
+                o = rot.add(o, rot.scale(d.axis, self.kin.q[d.index]))
+        return o

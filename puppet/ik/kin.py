@@ -67,6 +67,10 @@ class RigKinematics:
             ids = [d.axis_id for d in rots]
             ball = len(rots) == 3 and GENERAL not in ids and len(set(ids)) == 3
             self._rot_layout.append((rots, "".join("xyz"[i] for i in ids) if ball else ""))
+        self._split: list[tuple[tuple[Dof, ...], tuple[Dof, ...]]] = [
+            (tuple(d for d in ds if not d.rotation), tuple(d for d in ds if d.rotation))
+            for ds in self.dofs
+        ]
         self.subtree: list[frozenset[int]] = [frozenset() for _ in range(n)]
         for j in reversed(range(n)):
             below = {j}
@@ -84,13 +88,18 @@ class RigKinematics:
     def forget(self, joint: int) -> None:
         """Drop cached transforms of ``joint`` and everything below it (its dofs changed)."""
         cache = self._cache
-        for j in self.subtree[joint]:
-            cache.pop(j, None)
+        below = self.subtree[joint]
+        for j in [j for j in cache if j in below]:  # the cache is small; subtrees may not be
+            del cache[j]
 
     def base(self, joint: int) -> tuple[Mat, Vec]:
         """World transform of the parent of ``joint`` (identity for a root)."""
         p = self.parent[joint]
         return self.world(p) if p >= 0 else (IDENTITY, ZERO)
+
+    def put(self, joint: int, transform: tuple[Mat, Vec]) -> None:
+        """Cache a transform the caller just computed (it must match ``q``)."""
+        self._cache[joint] = transform
 
     def world(self, joint: int) -> tuple[Mat, Vec]:
         hit = self._cache.get(joint)
@@ -103,27 +112,42 @@ class RigKinematics:
 
     def compose(self, joint: int, r: Mat, p: Vec, q: Sequence[float]) -> tuple[Mat, Vec]:
         """The joint's world transform given its parent's (``r``, ``p``) and ``q``."""
-        o = self.offset[joint]
-        ox, oy, oz = o
-        dofs = self.dofs[joint]
-        for d in dofs:
-            if not d.rotation:
-                v = q[d.index]
-                ox += d.axis[0] * v
-                oy += d.axis[1] * v
-                oz += d.axis[2] * v
+        ox, oy, oz = self.offset[joint]
+        trans, rots = self._split[joint]
+        for d in trans:
+            v = q[d.index]
+            ox += d.axis[0] * v
+            oy += d.axis[1] * v
+            oz += d.axis[2] * v
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
         p = (
-            p[0] + r[0] * ox + r[1] * oy + r[2] * oz,
-            p[1] + r[3] * ox + r[4] * oy + r[5] * oz,
-            p[2] + r[6] * ox + r[7] * oy + r[8] * oz,
+            p[0] + r0 * ox + r1 * oy + r2 * oz,
+            p[1] + r3 * ox + r4 * oy + r5 * oz,
+            p[2] + r6 * ox + r7 * oy + r8 * oz,
         )
-        for d in dofs:
-            if d.rotation:
-                if d.axis_id == GENERAL:
-                    r = rot.mul(r, rot.axis_angle(d.axis, q[d.index]))
-                else:
-                    r = rot.post_rotate(r, d.axis_id, q[d.index])
-        return r, p
+        sin, cos = math.sin, math.cos
+        for d in rots:  # r ← r · R_axis(angle), inlined for principal axes
+            a = d.axis_id
+            angle = q[d.index]
+            c = cos(angle)
+            sn = sin(angle)
+            if a == 0:
+                r1, r2 = r1 * c + r2 * sn, r2 * c - r1 * sn
+                r4, r5 = r4 * c + r5 * sn, r5 * c - r4 * sn
+                r7, r8 = r7 * c + r8 * sn, r8 * c - r7 * sn
+            elif a == 1:
+                r0, r2 = r0 * c - r2 * sn, r0 * sn + r2 * c
+                r3, r5 = r3 * c - r5 * sn, r3 * sn + r5 * c
+                r6, r8 = r6 * c - r8 * sn, r6 * sn + r8 * c
+            elif a == 2:
+                r0, r1 = r0 * c + r1 * sn, r1 * c - r0 * sn
+                r3, r4 = r3 * c + r4 * sn, r4 * c - r3 * sn
+                r6, r7 = r6 * c + r7 * sn, r7 * c - r6 * sn
+            else:
+                r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot.mul(
+                    (r0, r1, r2, r3, r4, r5, r6, r7, r8), rot.axis_angle(d.axis, angle)
+                )
+        return (r0, r1, r2, r3, r4, r5, r6, r7, r8), p
 
     def local_rotation(self, joint: int, q: Sequence[float]) -> Mat:
         return self.compose(joint, IDENTITY, ZERO, q)[0]

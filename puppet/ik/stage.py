@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,16 +31,14 @@ from puppet.rig.pose import Pose
 from puppet.rig.skeleton import Skeleton
 
 
-@dataclass(frozen=True)
-class ChainReport:
+class ChainReport(NamedTuple):  # a tuple: cheap to make at every tick
     name: str
     converged: bool
     error: float  # metres (chains) or radians (look-at, orient)
     iterations: int
 
 
-@dataclass(frozen=True)
-class IkReport:
+class IkReport(NamedTuple):
     """What one solve did. ``error`` is the largest chain position error (m)."""
 
     converged: bool
@@ -414,7 +412,7 @@ class IkStage:
                 kin.forget(item.top)
             ok, err, it = item.run(values, deadline)
             solved = [q[d] for d in dofs]
-            if not all(math.isfinite(v) for v in solved):  # give up this tick, start afresh
+            if not math.isfinite(sum(solved)):  # give up this tick, start afresh
                 for d in dofs:
                     q[d] = fk[d]
                 item.warm = None

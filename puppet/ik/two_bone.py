@@ -111,6 +111,11 @@ class TwoBoneChain:
         self.B = rot.dot(om, rot.cross(k, ot))
         self.C = ko * kt
         self.R = math.hypot(self.A, self.B)
+        kkot = rot.scale(k, kt)  # v(θ) = o_m + k(k·o_t) + (o_t − k(k·o_t)) cos θ + (k × o_t) sin θ
+        self._v_const = rot.add(om, kkot)
+        self._v_cos = rot.sub(ot, kkot)
+        self._v_sin = rot.cross(k, ot)
+        self._perp = rot.any_perpendicular(rot.normalize(rot.add(om, ot), (1.0, 0.0, 0.0)))
         self.phi = math.atan2(self.B, self.A)  # θ of full extension
         self.d_max = math.sqrt(max(self.l1sq + self.l2sq + 2.0 * (self.R + self.C), 0.0))
         self.d_min = math.sqrt(max(self.l1sq + self.l2sq + 2.0 * (self.C - self.R), 0.0))
@@ -156,34 +161,58 @@ class TwoBoneChain:
             theta = q[h.index]
         theta = min(max(rot.wrap_near(theta, q[h.index]), h.lower), h.upper)
         q[h.index] = theta
-        kin.forget(self.mid)
         # Root: the frame (reach, bend plane) at the solved elbow → the wanted one.
-        v = rot.add(self.om, rot.apply(rot.axis_angle(self.k, theta), self.ot))
+        # v = o_m + R_k(θ) o_t, expanded (Rodrigues) with the constant parts precomputed.
+        ct, st = math.cos(theta), math.sin(theta)
+        vb, vc, vs = self._v_const, self._v_cos, self._v_sin
+        v = (vb[0] + vc[0] * ct + vs[0] * st, vb[1] + vc[1] * ct + vs[1] * st,
+             vb[2] + vc[2] * ct + vs[2] * st)  # fmt: skip
         e1 = rot.normalize(v)
-        e3 = rot.normalize(rot.reject(self.k, e1), rot.any_perpendicular(e1))
+        kx, ky, kz = self.k
+        ke = kx * e1[0] + ky * e1[1] + kz * e1[2]
+        e3 = rot.normalize((kx - ke * e1[0], ky - ke * e1[1], kz - ke * e1[2]), self._perp)
         e2 = rot.cross(e3, e1)
-        m_side = rot.dot(self.om, e2)
+        om = self.om
+        m_side = om[0] * e2[0] + om[1] * e2[1] + om[2] * e2[2]
         if abs(m_side) > 1e-6 * math.sqrt(self.l1sq):
             self.side = 1.0 if m_side > 0.0 else -1.0
         elif self.side == 0.0:
             self.side = 1.0
-        f1 = rot.normalize(w, rot.apply_t(r_pp, (0.0, -1.0, 0.0)))
+        if d_want > 1e-12:
+            f1 = (w[0] / d_want, w[1] / d_want, w[2] / d_want)
+        else:  # target on the root: reach down
+            f1 = rot.apply_t(r_pp, (0.0, -1.0, 0.0))
         pole_p = rot.apply_t(r_pp, pole) if pole is not None else self.pole
         p_perp = rot.reject(pole_p, f1)
-        if rot.norm(p_perp) > 1e-6:
-            f2 = rot.normalize(p_perp)
+        pn = rot.norm(p_perp)
+        if pn > 1e-6:
+            sd = self.side / pn
+            f2 = (p_perp[0] * sd, p_perp[1] * sd, p_perp[2] * sd)
             if swivel != 0.0:
                 f2 = rot.apply(rot.axis_angle(f1, swivel), f2)
-            f2 = rot.scale(f2, self.side)
         elif self._f2 is not None:  # pole along the reach line: keep the last bend plane
             f2 = rot.normalize(rot.reject(self._f2, f1), rot.any_perpendicular(f1))
         else:
             f2 = rot.any_perpendicular(f1)
         self._f2 = f2
         f3 = rot.cross(f1, f2)
-        r_local = rot.mul(rot.from_columns(f1, f2, f3), rot.transpose(rot.from_columns(e1, e2, e3)))
+        # F · Eᵀ = f1 e1ᵀ + f2 e2ᵀ + f3 e3ᵀ
+        a0, a1, a2 = f1
+        b0, b1, b2 = f2
+        c0, c1, c2 = f3
+        x0, x1, x2 = e1
+        y0, y1, y2 = e2
+        z0, z1, z2 = e3
+        r_local = (
+            a0 * x0 + b0 * y0 + c0 * z0, a0 * x1 + b0 * y1 + c0 * z1, a0 * x2 + b0 * y2 + c0 * z2,
+            a1 * x0 + b1 * y0 + c1 * z0, a1 * x1 + b1 * y1 + c1 * z1, a1 * x2 + b1 * y2 + c1 * z2,
+            a2 * x0 + b2 * y0 + c2 * z0, a2 * x1 + b2 * y1 + c2 * z1, a2 * x2 + b2 * y2 + c2 * z2,
+        )  # fmt: skip
         kin.set_local_rotation(self.root, r_local, q)
         kin.forget(self.root)
-        reached = kin.world(self.tip)[1]
+        # Where the tip landed (limits may have held the root): root frame · v.
+        r_root, _ = kin.compose(self.root, r_pp, p_pp, q)
+        kin.put(self.root, (r_root, p_root))
+        reached = rot.add(p_root, rot.apply(r_root, v))
         self.error = rot.norm(rot.sub(reached, target))
         return self.error
