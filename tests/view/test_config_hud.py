@@ -49,7 +49,9 @@ def test_path_section_builds_a_level_camera_path(skeleton: Skeleton) -> None:
     head = np.array([0.0, 1.6, 0.0])
     cam = path.camera(1.0, subject=head)
     assert cam.roll == 0.0
-    assert cam.project((head + np.array([0, 0.1, 0]))[None], 100, 100)[0, :2] == pytest.approx([50, 50])
+    assert cam.project((head + np.array([0, 0.1, 0]))[None], 100, 100)[0, :2] == pytest.approx(
+        [50, 50]
+    )
 
 
 def _tick() -> Tick:

@@ -64,7 +64,9 @@ def test_moving_the_root_moves_every_vertex_rigidly(skeleton: Skeleton, mesh) ->
 @settings(max_examples=15, deadline=None)
 @given(angle=st.floats(-2.5, 0.0))
 def test_forearm_skin_follows_the_elbow_and_stays_near_the_bone(
-    skeleton: Skeleton, mesh, angle: float  # type: ignore[no-untyped-def]
+    skeleton: Skeleton,
+    mesh,
+    angle: float,  # type: ignore[no-untyped-def]
 ) -> None:
     q = skeleton.rest_q.copy()
     q[skeleton.dof_index["elbow_l"]] = angle

@@ -122,7 +122,17 @@ def test_puppet_render_writes_pngs(tmp_path: Path) -> None:
     if not demo.exists():
         pytest.skip("configs/demo.toml not present")
     out = tmp_path / "frame.png"
-    cmd = [sys.executable, "-m", "puppet.cli", "render", str(demo), "--out", str(out), "--size", "160x120"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "puppet.cli",
+        "render",
+        str(demo),
+        "--out",
+        str(out),
+        "--size",
+        "160x120",
+    ]
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     from PIL import Image
 
