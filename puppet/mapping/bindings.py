@@ -107,7 +107,10 @@ class Mapping:
         # Stages no binding uses are skipped: identity parameters would give the
         # same result, but every numpy call costs a microsecond or more.
         self._single = len(self.src) == n and bool(np.all(self.weight == 1.0))
-        self._use_calibrate = any(c is not None for c in cal) or bool(np.any(self._flip < 0))
+        # Only calibrated bindings are normalised and scaled: an uncalibrated one
+        # passes its device's units through (radians from a waldo, degrees from an IMU).
+        self.cal_idx = np.array([i for i, c in enumerate(cal) if c is not None], dtype=np.intp)
+        self._all_calibrated = len(self.cal_idx) == n
         self._use_deadband = bool(np.any(self.dead > 0))
         self._use_invert = bool(np.any(self.sign < 0))
         self._use_expo = bool(np.any(self.expo_amount > 0))
@@ -123,8 +126,11 @@ class Mapping:
         else:
             x = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
             stale = np.bincount(self.owner, weights=~fresh[self.src], minlength=self.n) > 0
-        if self._use_calibrate:
+        ci = self.cal_idx
+        if self._all_calibrated:
             x = stages.normalise(x, self.in_min, self.center, self.in_max)
+        elif len(ci):
+            x[ci] = stages.normalise(x[ci], self.in_min[ci], self.center[ci], self.in_max[ci])
         if self._use_deadband:
             x = stages.deadband(x, self.dead)
         if self._use_invert:
@@ -133,8 +139,10 @@ class Mapping:
             x = stages.expo(x, self.expo_amount)
         if len(self.power_idx):
             x[self.power_idx] = stages.power(x[self.power_idx], self.power_exp)
-        if self._use_calibrate:
+        if self._all_calibrated:
             x = stages.scale(x, self.out_min, self.out_max)
+        elif len(ci):
+            x[ci] = stages.scale(x[ci], self.out_min[ci], self.out_max[ci])
         if len(self.rate_idx):
             # A stale stick stops the integrator instead of driving it.
             drive = np.where(stale[self.rate_idx], 0.0, x[self.rate_idx])

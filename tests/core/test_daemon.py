@@ -49,16 +49,19 @@ def test_demo_runs_and_joints_move() -> None:
     daemon.add_sink(broken)
     summary = daemon.run(3.0)
     loop = summary["loop"]
-    assert loop["ticks"] > 0.5 * 3.0 * cfg.daemon.rate_hz  # a loaded CI box still gets half
+    assert loop["ticks"] > 0.5 * 3.0 * cfg.daemon.rate_hz, loop  # a loaded CI box still gets half
     assert loop["achieved_hz"] > 0.5 * cfg.daemon.rate_hz
     assert summary["sink_errors"]["broken"] == loop["ticks"]  # failing sink never stopped the loop
     assert sink.closed
     qs = np.array([t.q for t in sink.ticks])
     sk = daemon.pipeline.skeleton
     moved = {sk.dof_names[i] for i in np.flatnonzero(qs.max(0) - qs.min(0) > 0.05)}
-    assert {"head.y", "shoulder_r.z", "elbow_r", "jaw", "elbow_l", "chest.x"} <= moved  # signal, waldo, CAN
+    assert {"head.y", "shoulder_r.z", "elbow_r", "jaw", "elbow_l", "chest.x", "head.z"} <= moved, (
+        moved,
+        summary,
+    )  # driven by the signal mock, the waldo, the CAN IMU and the gamepad
     assert np.all(qs >= sk.lower - 1e-12) and np.all(qs <= sk.upper + 1e-12)
-    assert all(d["samples"] > 100 for d in summary["devices"])
+    assert all(d["samples"] > 100 for d in summary["devices"]), summary["devices"]
 
 
 @pytest.mark.slow

@@ -207,3 +207,13 @@ def test_rate_binding_integrates_and_clamps() -> None:
     for i in range(100):
         m.step(np.array([1.0, 0]), np.array([True, True]), i * 0.01, 0.01)
     assert m.out[0] == 30.0
+
+
+def test_uncalibrated_binding_passes_device_units_beside_a_calibrated_one() -> None:
+    bindings = [
+        BindingConfig(target="a", channel="a", calibrate=CalibrateConfig(0, 1023, 512, -45, 45)),
+        BindingConfig(target="b", channel="b"),  # degrees straight from an IMU
+    ]
+    m = Mapping(bindings, {"a": 0, "b": 1}.__getitem__, [0.0, 0.0], [True, True])
+    m.step(np.array([1023.0, -7.5]), np.array([True, True]), 0.0, 0.01)
+    assert m.out[0] == 45.0 and m.out[1] == -7.5
