@@ -191,8 +191,9 @@ class _ChainItem(_Item):
             pole = None
             if self.pole_goal is not None:
                 self.pole_goal.evaluate(values, stamp)
-                root = self.kin.base(s.root)
-                pole = rot.sub(self.pole_goal.position, root[1])
+                r_pp, p_pp = self.kin.base(s.root)
+                p_root = rot.add(p_pp, rot.apply(r_pp, self.kin.offset[s.root]))
+                pole = rot.sub(self.pole_goal.position, p_root)
             swivel = values[self.swivel_index] if self.swivel_index >= 0 else 0.0
             err = s.solve(goal.position, pole, swivel)
             ok, it = err <= self.spec.tolerance, 1

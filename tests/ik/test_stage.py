@@ -4,11 +4,14 @@ blend, pins, look-at, parent, and a stage that never raises."""
 from __future__ import annotations
 
 import math
+import tempfile
 import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from puppet.config import load
 from puppet.config.schema import Where
@@ -360,3 +363,60 @@ def test_parse_section_directly() -> None:
     errors = [stage.solve(pose, 0.004).error for _ in range(12)]
     assert errors[-1] < min(errors[0], 0.01) * 0.5  # converges over ticks (limits hold the neck)
     assert errors[-1] < 2e-3
+
+
+ALL_SOLVERS = (
+    IK
+    + """
+[[ik.goals]]
+name = "head_tip"
+joint = "head"
+[[ik.chains]]
+name = "neck_ccd"
+solver = "ccd"
+root = "chest"
+tip = "head"
+goal = "head_tip"
+"""
+)
+
+
+@settings(max_examples=40)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=20, max_size=20))
+def test_stage_output_always_within_limits(values: list[float]) -> None:
+    cfg = load(
+        write(
+            Path(tempfile.mkdtemp()),
+            RIG + ALL_SOLVERS.replace('name = "gaze"', 'name = "gaze"\nweight = 1.0'),
+        )
+    )
+    sk = cfg.skeleton()
+    stage = build_ik(cfg.sections["ik"], sk)
+    pose = Pose(sk)
+    n = len(stage.values)
+    stage.values[:] = (values * 2)[:n]
+    for _ in range(3):
+        stage.solve(pose, 0.004)
+        assert np.all(pose.q >= sk.lower - 1e-12) and np.all(pose.q <= sk.upper + 1e-12)
+        assert np.all(np.isfinite(pose.q))
+
+
+def test_goals_moving_smoothly_give_a_smooth_pose(tmp_path: Path) -> None:
+    cfg = load(write(tmp_path, RIG + IK))
+    sk = cfg.skeleton()
+    stage = build_ik(cfg.sections["ik"], sk)
+    pose = Pose(sk)
+    c = stage.coordinates
+    hx, hy, lx = c.index("ik.hand_l.x"), c.index("ik.hand_l.y"), c.index("ik.look.x")
+    prev = None
+    worst = 0.0
+    for k in range(400):  # about 1 mm of goal motion per tick
+        a = k * 0.004
+        stage.values[hx] = -0.15 + 0.15 * math.cos(a)
+        stage.values[hy] = 0.2 * math.sin(a)
+        stage.values[lx] = 0.8 * math.sin(a)
+        stage.solve(pose, 0.004)
+        if prev is not None:
+            worst = max(worst, float(np.max(np.abs(pose.q - prev))))
+        prev = pose.q.copy()
+    assert worst < 0.05  # rad per tick: no flips
