@@ -49,8 +49,11 @@ def test_demo_runs_and_joints_move() -> None:
     daemon.add_sink(broken)
     summary = daemon.run(3.0)
     loop = summary["loop"]
-    assert loop["ticks"] > 0.5 * 3.0 * cfg.daemon.rate_hz, loop  # a loaded CI box still gets half
-    assert loop["achieved_hz"] > 0.5 * cfg.daemon.rate_hz
+    # Sane, not fast: timing targets live in benchmarks/, and a shared 2-core CI box
+    # running four in-process device emulators can starve the loop thread.
+    assert loop["ticks"] > 0.2 * 3.0 * cfg.daemon.rate_hz, loop
+    assert 0.2 * cfg.daemon.rate_hz < loop["achieved_hz"] <= 1.05 * cfg.daemon.rate_hz, loop
+    assert 0 <= loop["lateness_us_p50"] <= loop["lateness_us_p99"] <= loop["lateness_us_max"], loop
     assert summary["sink_errors"]["broken"] == loop["ticks"]  # failing sink never stopped the loop
     assert sink.closed
     qs = np.array([t.q for t in sink.ticks])
