@@ -96,12 +96,17 @@ def run(quick: bool = False) -> dict[str, float | int]:
     config = load(DEMO)
     out: dict[str, float | int] = {}
     out.update(_fps(config, 10 if quick else 60))
-    seconds, warmup = (1.5, 1.5) if quick else (8.0, 3.0)
-    without = _lateness_p99(config, seconds, False, 0.5)
-    with_view = _lateness_p99(config, seconds, True, warmup)
-    out["loop_lateness_us_p99_without_view"] = round(without, 1)
-    out["loop_lateness_us_p99_with_view"] = round(with_view, 1)
-    out["loop_lateness_ratio_with_view"] = round(with_view / without, 2) if without > 0 else 0.0
+    # Alternate runs without and with the viewer so a change in the machine's load
+    # (other work on a shared host) hits both sides alike; report the medians.
+    seconds, warmup, reps = (1.5, 1.5, 1) if quick else (5.0, 2.0, 2)
+    without, with_view = [], []
+    for _ in range(reps):
+        without.append(_lateness_p99(config, seconds, False, 0.5))
+        with_view.append(_lateness_p99(config, seconds, True, warmup))
+    a, b = float(np.median(without)), float(np.median(with_view))
+    out["loop_lateness_us_p99_without_view"] = round(a, 1)
+    out["loop_lateness_us_p99_with_view"] = round(b, 1)
+    out["loop_lateness_ratio_with_view"] = round(b / a, 2) if a > 0 else 0.0
     return out
 
 

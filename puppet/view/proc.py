@@ -192,9 +192,22 @@ class _ChildSource:
         return out
 
 
-def _child_main(conn: Any, init: ViewInit) -> None:
+def _yield_cpu() -> None:
+    """Run the viewer only on CPU time the loop leaves over.
+
+    SCHED_IDLE (Linux) is inherited by the threads a software rasteriser starts
+    later, so the loop's wake-ups always pre-empt drawing; elsewhere, a nice level.
+    """
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            return
     with contextlib.suppress(OSError):
-        os.nice(CHILD_NICE)  # the loop's process keeps the CPU when cores are scarce
+        os.nice(CHILD_NICE)
+
+
+def _child_main(conn: Any, init: ViewInit) -> None:
+    _yield_cpu()
     source = _ChildSource(conn)
     if init.mode == "offscreen":
         result = _offscreen(source, init)
