@@ -85,15 +85,18 @@ def hud_lines(
         )
     names = list(key_channels) or list(channel_names[:MAX_CHANNELS])
     index = {n: i for i, n in enumerate(channel_names)}
+    width = max((len(n) for n in names[:MAX_CHANNELS]), default=0) + 1
     for name in names[:MAX_CHANNELS]:
         i = index.get(name)
         if i is None or i >= len(tick.channels):
-            lines.append((f"{name:<22} -", DIM))
+            lines.append((f"{name:<{width}} -", DIM))
             continue
         value = float(tick.channels[i])
         fresh = bool(tick.fresh[i]) if i < len(tick.fresh) else False
         text = "nan" if math.isnan(value) else f"{value:+9.3f}"
-        lines.append((f"{name:<22} {text}{'' if fresh else '  stale'}", WHITE if fresh else DIM))
+        lines.append(
+            (f"{name:<{width}} {text}{'' if fresh else '  stale'}", WHITE if fresh else DIM)
+        )
     return lines + [(e, DIM) for e in extra]
 
 
