@@ -60,6 +60,7 @@ class LookAt:
         self.joint = joint
         self.aim = rot.normalize(aim)
         self.max_angle = max_angle
+        self._cos_max = math.cos(max_angle)
         self.weight = weight
         rest = [float(v) for v in kin.skeleton.rest_q]
         self.rest_local = kin.local_rotation(joint, rest)
@@ -76,7 +77,9 @@ class LookAt:
         if rot.norm(to) < 1e-9:
             return self.error  # target inside the joint: nothing to aim at
         want = rot.normalize(rot.apply_t(r_par, to))
-        turn = _turn_partway(rot.from_to(self.rest_aim, want), w, self.max_angle)
+        turn = rot.from_to(self.rest_aim, want)
+        if w < 1.0 or rot.dot(self.rest_aim, want) < self._cos_max:  # partway or capped
+            turn = _turn_partway(turn, w, self.max_angle)
         kin.set_local_rotation(self.joint, rot.mul(turn, self.rest_local), kin.q)
         kin.forget(self.joint)
         got = rot.apply(kin.world(self.joint)[0], self.aim)

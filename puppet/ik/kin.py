@@ -102,13 +102,23 @@ class RigKinematics:
         self._cache[joint] = transform
 
     def world(self, joint: int) -> tuple[Mat, Vec]:
-        hit = self._cache.get(joint)
+        cache = self._cache
+        hit = cache.get(joint)
         if hit is not None:
             return hit
-        r, p = self.base(joint)
-        out = self.compose(joint, r, p, self.q)
-        self._cache[joint] = out
-        return out
+        # Walk up to the nearest cached ancestor, then compose back down.
+        path = [joint]
+        parent = self.parent
+        j = parent[joint]
+        while j >= 0 and j not in cache:
+            path.append(j)
+            j = parent[j]
+        r, p = cache[j] if j >= 0 else (IDENTITY, ZERO)
+        q = self.q
+        for j in reversed(path):
+            r, p = self.compose(j, r, p, q)
+            cache[j] = (r, p)
+        return r, p
 
     def compose(self, joint: int, r: Mat, p: Vec, q: Sequence[float]) -> tuple[Mat, Vec]:
         """The joint's world transform given its parent's (``r``, ``p``) and ``q``."""
