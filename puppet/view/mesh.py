@@ -242,9 +242,9 @@ def character_mesh(skeleton: Skeleton, resolution: int = 3) -> Mesh:
     if "head" in skeleton.index and "head" in DEMO_END_RADII:
         # A nose tells front from back at a glance (the character faces +Z).
         head = skeleton.index["head"]
-        r = 0.25 * DEMO_END_RADII["head"]
-        z, rr, nz = _capsule_profile(r, 0.0, res)
-        lp, ln, tris = _tube(z, rr, nz, sides, -r, r)
+        nose = 0.25 * DEMO_END_RADII["head"]
+        z, r, nz = _capsule_profile(nose, 0.0, res)
+        lp, ln, tris = _tube(z, r, nz, sides, -nose, nose)
         center = pos[head] + np.array([0.0, 0.9, 0.95]) * DEMO_END_RADII["head"]
         b.add(lp + center, ln, tris, SKIN, [(head, np.ones(len(lp)))])
     inverse_bind = np.linalg.inv(world)
