@@ -19,12 +19,16 @@ Keys (``puppet bench ik --json``), all microseconds per solve unless noted:
   (no mapping, no FK). Target ≤ 300 µs at p50.
 * ``*_ikpy_speedup`` — ikpy time / ours (two-bone: against the rig version).
   Target ≥ 100.
+* ``ik_python_ref_us`` — the fixed pure-Python workload of ``core``'s
+  ``python_ref_us``, timed in this run: the absolute figures above scale with
+  it on a loaded or slow machine; the speed-ups do not.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import timeit
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -335,6 +339,8 @@ def run(quick: bool = False) -> dict[str, float | int]:
     n = 2000 if quick else 20000
     n_ikpy = 5 if quick else 40
     result: dict[str, float | int] = {}
+    ref = timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)
+    result["ik_python_ref_us"] = round(min(ref) / 200 * 1e6, 2)
     result.update(bench_two_bone(n, n_ikpy))
     result.update(bench_fabrik(n, n_ikpy))
     result.update(bench_dls(n // 4, n_ikpy))
