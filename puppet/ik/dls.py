@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from operator import mul
 
@@ -71,7 +71,10 @@ class DlsSolver:
         max_iterations: int = 20,
         damping: float = 0.01,
         max_step: float = 0.3,
+        fixed: Collection[int] = (),
     ) -> None:
+        """``fixed``: joints among ``joints`` whose dofs FK uses but the solve leaves alone
+        (an end effector whose own rotation the task does not need)."""
         self.kin = kin
         self.joints = sorted(set(joints))  # skeleton order is parents-first
         self.goals = list(goals)
@@ -95,6 +98,7 @@ class DlsSolver:
                 float,
                 list[tuple[int, float, float, float]],
                 list[tuple[int, int, Vec]],
+                bool,
             ]
         ] = []
         self._dofs: list[Dof] = []
@@ -106,12 +110,15 @@ class DlsSolver:
                 self._base_joints.append(j)
             trans = [d for d in kin.dofs[j] if not d.rotation]
             rots = [d for d in kin.dofs[j] if d.rotation]
-            self._dofs += trans + rots
-            self._dof_slot += [s] * (len(trans) + len(rots))
+            solved = j not in fixed
+            if solved:
+                self._dofs += trans + rots
+                self._dof_slot += [s] * (len(trans) + len(rots))
             self._layout.append((
                 parent, *kin.offset[j],
                 [(d.index, *d.axis) for d in trans],
                 [(d.index, d.axis_id, d.axis) for d in rots],
+                solved,
             ))  # fmt: skip
         self._bases: list[tuple[Mat, Vec]] = []
         self._cached: (
@@ -147,7 +154,7 @@ class DlsSolver:
         pivots: list[Vec] = []
         bases = self._bases
         sin, cos = math.sin, math.cos
-        for parent, ox, oy, oz, trans, rots in self._layout:
+        for parent, ox, oy, oz, trans, rots, solved in self._layout:
             if parent >= 0:
                 r, p = rs[parent], ps[parent]
             else:
@@ -163,7 +170,7 @@ class DlsSolver:
                 p[1] + r3 * ox + r4 * oy + r5 * oz,
                 p[2] + r6 * ox + r7 * oy + r8 * oz,
             )
-            for _qi, tx, ty, tz in trans:
+            for _qi, tx, ty, tz in trans if solved else ():
                 axes.append((r0 * tx + r1 * ty + r2 * tz, r3 * tx + r4 * ty + r5 * tz,
                              r6 * tx + r7 * ty + r8 * tz))  # fmt: skip
                 pivots.append(p)
@@ -173,25 +180,30 @@ class DlsSolver:
                 sn = sin(angle)
                 # World axis, then r ← r · R_axis(angle), inlined for principal axes.
                 if a == 0:
-                    axes.append((r0, r3, r6))
+                    if solved:
+                        axes.append((r0, r3, r6))
                     r1, r2 = r1 * c + r2 * sn, r2 * c - r1 * sn
                     r4, r5 = r4 * c + r5 * sn, r5 * c - r4 * sn
                     r7, r8 = r7 * c + r8 * sn, r8 * c - r7 * sn
                 elif a == 1:
-                    axes.append((r1, r4, r7))
+                    if solved:
+                        axes.append((r1, r4, r7))
                     r0, r2 = r0 * c - r2 * sn, r0 * sn + r2 * c
                     r3, r5 = r3 * c - r5 * sn, r3 * sn + r5 * c
                     r6, r8 = r6 * c - r8 * sn, r6 * sn + r8 * c
                 elif a == 2:
-                    axes.append((r2, r5, r8))
+                    if solved:
+                        axes.append((r2, r5, r8))
                     r0, r1 = r0 * c + r1 * sn, r1 * c - r0 * sn
                     r3, r4 = r3 * c + r4 * sn, r4 * c - r3 * sn
                     r6, r7 = r6 * c + r7 * sn, r7 * c - r6 * sn
                 else:
                     cur = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
-                    axes.append(rot.apply(cur, axis))
+                    if solved:
+                        axes.append(rot.apply(cur, axis))
                     r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot.mul(cur, rot.axis_angle(axis, angle))
-                pivots.append(p)
+                if solved:
+                    pivots.append(p)
             rs.append((r0, r1, r2, r3, r4, r5, r6, r7, r8))
             ps.append(p)
         return rs, ps, axes, pivots

@@ -230,8 +230,9 @@ class FabrikChain:
         self.rounds = rounds
         self.limit_bound = False
         self.finish = DlsSolver(
-            kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance, max_iterations=max_iterations
-        )
+            kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance,
+            max_iterations=max_iterations, fixed={joints[-1]},
+        )  # fmt: skip
         self.error = 0.0
         self.iterations = 0
 

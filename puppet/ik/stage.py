@@ -148,7 +148,14 @@ class _ChainItem(_Item):
         self.top = sk.index[spec.root]
         self.warm = None
         self.swivel_index = -1
-        moved = sorted(joints - {path[-1]}) if spec.solver != "dls" else sorted(joints)
+        # End effectors whose own rotation no goal asks for keep their dofs: a
+        # wrist bound directly (FK) still turns while IK places it.
+        goal_joints = {g.joint: g for g in [self.goal, *self.extra]}
+        ends = {
+            j for j, g in goal_joints.items()
+            if not g.spec.orientation and not any(o != j and o in kin.subtree[j] for o in goal_joints)
+        }  # fmt: skip
+        moved = sorted(joints - {path[-1]}) if spec.solver != "dls" else sorted(joints - ends)
         self.solver: TwoBoneChain | FabrikChain | CcdChain | DlsSolver
         if spec.solver == "two_bone":
             self.solver = TwoBoneChain(
@@ -170,6 +177,7 @@ class _ChainItem(_Item):
                 objectives=Objectives(spec.rest_weight, spec.gravity_weight,
                                       spec.elevation_weight, spec.velocity_weight),
                 tolerance=spec.tolerance, max_iterations=spec.iterations, damping=spec.damping,
+                fixed=ends,
             )  # fmt: skip
         # Orientation of the tip (two_bone, fabrik, ccd): set after the position solve.
         self.tip_orient = (

@@ -420,3 +420,16 @@ def test_goals_moving_smoothly_give_a_smooth_pose(tmp_path: Path) -> None:
             worst = max(worst, float(np.max(np.abs(pose.q - prev))))
         prev = pose.q.copy()
     assert worst < 0.05  # rad per tick: no flips
+
+
+def test_a_directly_bound_end_effector_still_turns(tmp_path: Path) -> None:
+    # The DLS leg places the ankle; the ankle's own angle still comes from its binding.
+    cfg = load(write(tmp_path, RIG + IK))
+    sk = cfg.skeleton()
+    stage = build_ik(cfg.sections["ik"], sk)
+    ankle = sk.dof_index["ankle_l"]
+    pose = Pose(sk)
+    for k in range(5):
+        pose.q[ankle] = 0.1 * k  # what the mapping wrote this tick
+        stage.solve(pose, 0.004)
+        assert pose.q[ankle] == pytest.approx(0.1 * k)
