@@ -29,6 +29,10 @@ class ChannelTable:
         self._index: dict[str, int] = {}
         self._names: list[str] = []
         self._lock = threading.Lock()
+        # Held while a batch of samples is applied (and handed to raw taps) and
+        # while the loop copies its frame, so ``seq`` orders samples against ticks.
+        self.lock = threading.Lock()
+        self.seq = 0  # samples applied so far
 
     def __len__(self) -> int:
         return len(self._names)
@@ -66,8 +70,11 @@ class ChannelTable:
         self.counts[i] += 1
 
     def update_many(self, samples: Iterable[Sample]) -> None:
+        n = 0
         for s in samples:
             self.update(s)
+            n += 1
+        self.seq += n
 
     def fresh(self, now: float, n: int, out: np.ndarray) -> None:
         """``out[:n]`` = which channels have a sample younger than their stale time."""

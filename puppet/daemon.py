@@ -74,9 +74,10 @@ class Daemon:
         )
 
     def _on_samples(self, device: str, samples: Sequence[Sample]) -> None:
-        self.channels.update_many(samples)
-        for tap in self._raw_taps:
-            tap(device, samples)
+        with self.channels.lock:  # taps see samples in the order the loop does
+            self.channels.update_many(samples)
+            for tap in self._raw_taps:
+                tap(device, samples)
 
     def _on_channels(self, specs: Sequence[ChannelSpec]) -> None:
         for spec in specs:

@@ -124,8 +124,10 @@ class Pipeline:
         t0 = time.perf_counter()
         n = len(self.channels)
         frame = self._frame[:n]
-        np.copyto(frame, self.channels.values[:n])
-        self.channels.fresh(now, n, self._fresh)
+        with self.channels.lock:
+            np.copyto(frame, self.channels.values[:n])
+            self.channels.fresh(now, n, self._fresh)
+            raw_seq = self.channels.seq
         fresh = self._fresh[:n]
         values = self.mapping.step(self._frame, self._fresh, now, dt)
         q = self.pose.q
@@ -147,6 +149,7 @@ class Pipeline:
         tick.channels = frame
         tick.fresh = fresh
         tick.devices = self.devices
+        tick.raw_seq = raw_seq
         if self._events:
             with self._events_lock:
                 tick.events, self._events = tuple(self._events), []

@@ -41,6 +41,9 @@ class Tick:
     fresh: np.ndarray
     devices: Sequence[DeviceStatus] = ()
     events: Sequence[Event] = ()
+    raw_seq: int = 0
+    """Raw samples applied to the channel table before this tick's frame was taken:
+    replaying the first ``raw_seq`` recorded raw samples reproduces the frame exactly."""
 
     def snapshot(self) -> Tick:
         """A copy that stays valid after the loop moves on."""
@@ -54,6 +57,7 @@ class Tick:
             self.fresh.copy(),
             tuple(self.devices),
             tuple(self.events),
+            self.raw_seq,
         )
 
 

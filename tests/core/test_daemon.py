@@ -184,3 +184,24 @@ def test_import_puppet_never_imports_drivers_or_mocks() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout
+
+
+def test_raw_seq_orders_samples_against_ticks() -> None:
+    """Replaying the first ``tick.raw_seq`` raw samples rebuilds exactly that tick's frame."""
+    from puppet.channels import ChannelTable
+
+    daemon = Daemon(load())
+    raw: list = []
+    daemon.add_raw_tap(lambda device, samples: raw.extend(samples))
+    sink = Collect()
+    daemon.add_sink(sink)
+    daemon.run(1.0)
+    seqs = [t.raw_seq for t in sink.ticks]
+    assert seqs == sorted(seqs) and 0 < seqs[-1] <= len(raw)
+    for tick in sink.ticks[5::20]:
+        table = ChannelTable()
+        for name in daemon.channels.names():
+            table.index(name)
+        table.update_many(raw[: tick.raw_seq])
+        n = len(tick.channels)
+        assert np.array_equal(table.values[:n], tick.channels)
