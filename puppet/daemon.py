@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
 import time
@@ -119,6 +120,9 @@ class Daemon:
             for pump in self.pumps:
                 pump.start()
             self._started = True
+            # Everything built so far lives for the whole show: keep it out of the
+            # cyclic collector's scans, which otherwise stall the loop now and then.
+            gc.freeze()
             self.loop.start()
         except BaseException:
             self.stop()

@@ -23,6 +23,9 @@ from puppet.sink import Event, Tick
 from puppet.types import DeviceStatus
 
 
+ROTATIONAL_IK_SUFFIXES = frozenset({"rx", "ry", "rz", "swivel"})
+
+
 class Layer(Protocol):
     """Overrides dofs after IK (take playback, layered passes)."""
 
@@ -84,7 +87,8 @@ class Pipeline:
                 k = ik_names.index(b.target)
                 ik_targets.append((i, k))
                 rest.append(float(self.ik.values[k]) if self.ik else 0.0)
-                rotational.append(False)
+                # orientation goals and swivel angles are angles: degrees in config
+                rotational.append(b.target.rsplit(".", 1)[-1] in ROTATIONAL_IK_SUFFIXES)
         self.mapping = Mapping(config.bindings, self.channels.index, rest, rotational)
         self._dof_b = np.array([i for i, _ in dof_targets], dtype=np.intp)
         self._dof_q = np.array([d for _, d in dof_targets], dtype=np.intp)
