@@ -22,7 +22,6 @@ from puppet.rig import DofKind, ForwardKinematics, Pose, Skeleton
 from puppet.sink import Event, Tick
 from puppet.types import DeviceStatus
 
-
 ROTATIONAL_IK_SUFFIXES = frozenset({"rx", "ry", "rz", "swivel"})
 
 
