@@ -114,7 +114,9 @@ class Mapping:
         self._use_deadband = bool(np.any(self.dead > 0))
         self._use_invert = bool(np.any(self.sign < 0))
         self._use_expo = bool(np.any(self.expo_amount > 0))
-        self._use_clamp = bool(np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi)))
+        self._use_clamp = bool(
+            np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi))
+        )
 
     def step(self, channels: np.ndarray, fresh: np.ndarray, now: float, dt: float) -> np.ndarray:
         """Map one frame; returns target values in internal units (a reused array)."""
