@@ -158,6 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     want_view = args.view or (not args.headless and _display_available())
+    view_events = _view_events(daemon) if want_view else None
     status = StatusDisplay(
         daemon, args.status or cfg.daemon.status, interval_s=cfg.daemon.log_interval_s
     )
@@ -165,7 +166,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     status.start()
     try:
         if want_view:
-            _run_viewer(daemon, stop, args.duration, required=args.view)
+            _run_viewer(daemon, stop, args.duration, required=args.view, events=view_events)
         daemon.wait(args.duration, stop)
     finally:
         status.stop()
@@ -188,7 +189,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_viewer(daemon: Any, stop: threading.Event, duration: float | None, required: bool) -> None:
+def _view_events(daemon: Any) -> Any:
+    """A sink collecting the events the viewer's HUD shows (the mailbox keeps one tick)."""
+    try:
+        from puppet.view.app import EventCollector
+    except ImportError:
+        return None
+    collector = EventCollector()
+    daemon.add_sink(collector)
+    return collector.drain
+
+
+def _run_viewer(
+    daemon: Any, stop: threading.Event, duration: float | None, required: bool, events: Any = None
+) -> None:
     """The viewer owns the main thread; the loop keeps running on its own."""
     try:
         from puppet.view.app import run_window
@@ -200,7 +214,13 @@ def _run_viewer(daemon: Any, stop: threading.Event, duration: float | None, requ
     if duration is not None:
         threading.Timer(duration, stop.set).start()
     try:
-        run_window(daemon.mailbox, daemon.sink_context(), stop)
+        run_window(
+            daemon.mailbox,
+            daemon.sink_context(),
+            stop,
+            stats=daemon.loop.stats.summary,
+            events=events,
+        )
     except Exception as exc:
         if required:
             raise PuppetError(f"viewer failed: {exc}") from exc
