@@ -72,8 +72,12 @@ def _locate(times: Array, t: Array) -> tuple[npt.NDArray[np.intp], Array, Array]
 
 
 def _bcast(w: Array, v: Array) -> Array:
-    """Reshape per-sample weights ``w`` to multiply values of shape ``(..., d)``."""
-    return w.reshape(w.shape + (1,) * (v.ndim - 1))
+    """Reshape per-sample weights ``w`` (shape ``S``) to multiply values of shape ``S + (d…)``.
+
+    Pads by the value dimensions only, so any shape of parameters (a 2-D grid
+    of quadrature nodes, say) works with vector values.
+    """
+    return w.reshape(w.shape + (1,) * (v.ndim - w.ndim))
 
 
 class Linear:
@@ -81,6 +85,14 @@ class Linear:
 
     def __init__(self, times: ArrayLike, values: ArrayLike) -> None:
         self.times, self.values = _as_keys(times, values)
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return float(self.times[0]), float(self.times[-1])
+
+    @property
+    def breaks(self) -> Array:
+        return self.times
 
     def __call__(self, t: ArrayLike) -> Array:
         ta = np.asarray(t, dtype=float)
@@ -153,6 +165,16 @@ class Hermite:
         ):
             raise ValueError("tangents must have the same shape as values")
 
+    # A time-keyed curve is also a parametric one (u = t), so ArcLength and
+    # PathMotion take it directly: one segment per key interval.
+    @property
+    def domain(self) -> tuple[float, float]:
+        return float(self.times[0]), float(self.times[-1])
+
+    @property
+    def breaks(self) -> Array:
+        return self.times
+
     def _parts(self, t: ArrayLike) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
         ta = np.asarray(t, dtype=float)
         i, u, h = _locate(self.times, ta)
@@ -188,7 +210,7 @@ class Hermite:
         return np.asarray(out)
 
     def derivative(self, t: ArrayLike) -> Array:
-        u, hv, p0, m0, p1, m1, _ = self._parts(t)
+        u, hv, p0, m0, p1, m1, ta = self._parts(t)
         b = hermite_basis_derivative(u)
         du = (
             _bcast(b[..., 0], p0) * p0
@@ -196,7 +218,11 @@ class Hermite:
             + _bcast(b[..., 2], p0) * p1
             + _bcast(b[..., 3], p0) * m1
         )
-        return np.asarray(du / hv)
+        d = du / hv
+        if len(self.times) > 1:  # the value is held outside the keys: no slope there
+            held = (ta < self.times[0]) | (ta > self.times[-1])
+            d = d * _bcast((~held).astype(float), p0)
+        return np.asarray(d)
 
 
 def kochanek_bartels_tangents(

@@ -123,3 +123,38 @@ def test_speed_profile_and_path_motion() -> None:
     path = c.Bezier([[0.0, 0.0], [10.0, 0.0]])
     motion = al.PathMotion(path, speed)
     assert np.allclose(motion([0.5, 2.0]), [[0.25, 0.0], [3.0, 0.0]])
+
+
+def test_function_curves_take_parameter_grids_on_vector_values() -> None:
+    """Any shape of times (ArcLength's (pieces, nodes) grid) on (n, d) values."""
+    times = [0.0, 1.0, 2.5, 3.0]
+    values = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 2.0], [1.0, 1.0, 0.0], [2.0, 1.0, 1.0]])
+    grid = np.linspace(-0.5, 3.5, 24).reshape(4, 6)
+    for curve in (c.catmull_rom_function(times, values), c.Linear(times, values)):
+        got = curve(grid)
+        assert got.shape == (4, 6, 3)
+        flat = curve(grid.ravel())
+        assert np.array_equal(got.reshape(-1, 3), flat)
+        assert np.array_equal(curve.derivative(grid).reshape(-1, 3), curve.derivative(grid.ravel()))
+
+
+def test_arc_length_of_time_keyed_catmull_rom() -> None:
+    """A ``catmull_rom_function`` path goes straight into ArcLength and PathMotion."""
+    times = [0.0, 1.0, 2.5, 3.0]
+    values = [[0.0, 0.0, 0.0], [1.0, 0.0, 2.0], [1.0, 1.0, 0.0], [2.0, 1.0, 1.0]]
+    curve = c.catmull_rom_function(times, values)
+    arc = al.ArcLength(curve, order=10, pieces_per_segment=8)
+    dense = curve(np.linspace(0.0, 3.0, 30001))
+    polyline = np.sum(np.linalg.norm(np.diff(dense, axis=0), axis=1))
+    assert np.isclose(arc.total, polyline, rtol=1e-6)
+    s = np.linspace(0.0, arc.total, 2000)
+    assert np.allclose(arc.length_at(arc.param_at(s)), s, atol=1e-8)
+    # Equal distances → equal chords (short enough to follow the bend at key 2.5).
+    steps = np.linalg.norm(np.diff(arc.point_at(s), axis=0), axis=1)
+    assert np.allclose(steps, s[1] - s[0], rtol=2e-3)
+    # A straight keyed line: arc length is the distance, and a held end has no slope.
+    line = c.catmull_rom_function([0.0, 2.0], [[0.0, 0.0], [3.0, 4.0]])
+    assert np.isclose(al.ArcLength(line).total, 5.0)
+    assert np.allclose(line.derivative([-1.0, 3.0]), 0.0)
+    motion = al.PathMotion(line, al.SpeedProfile([0.0, 1.0], [5.0, 5.0]))
+    assert np.allclose(motion([0.0, 0.5, 1.0]), [[0.0, 0.0], [1.5, 2.0], [3.0, 4.0]], atol=1e-8)
