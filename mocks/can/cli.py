@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 
 from mocks.can.server import CanMockOptions, CanNodeMock
+from mocks.serve import serve_until_stopped
 
 SNIPPET = """\
 [[devices]]
@@ -89,15 +88,7 @@ def main(argv: list[str]) -> int:
         if args.canopen:
             print(CANOPEN_SNIPPET.format(node=args.canopen, **fmt))
         print("\nCtrl-C to stop.", flush=True)
-    done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    try:
-        done.wait(args.duration if args.duration > 0 else None)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        mock.stop()
-    return 0
+    return serve_until_stopped(mock, args.duration)
 
 
 if __name__ == "__main__":

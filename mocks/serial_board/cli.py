@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 
 from mocks.serial_board.board import mock_framing
 from mocks.serial_board.server import SerialBoardMock, SerialMockOptions
+from mocks.serve import serve_until_stopped
 
 
 def snippet(link: str, protocol: str, pots: int, rate: float) -> str:
@@ -68,15 +67,7 @@ def main(argv: list[str]) -> int:
         print("Put this in a config:\n")
         print(snippet(link, args.protocol, args.pots, args.rate))
         print("\nCtrl-C to stop.", flush=True)
-    done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    try:
-        done.wait(args.duration if args.duration > 0 else None)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        mock.stop()
-    return 0
+    return serve_until_stopped(mock, args.duration)
 
 
 if __name__ == "__main__":
