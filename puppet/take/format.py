@@ -7,11 +7,20 @@ nanoseconds; every message also carries ``t`` in seconds):
   config text, the rig (joints), the devices, and the names behind the arrays
   of the other topics (``dofs``, ``targets``, ``channels``).
 * ``/puppet/raw`` – device samples exactly as read: one message per read
-  batch, parallel arrays of channel ids, values, device and receive times.
+  batch, parallel arrays of channel ids, values, device and receive times,
+  and ``seq``, the number of samples the daemon had applied before this batch
+  (format 2; the first sample of the batch is sample ``seq``).
 * ``/puppet/targets`` – mapped binding outputs per tick (``values`` in the
   order of the header's ``targets``).
 * ``/puppet/solved`` – solved joint values per tick (``q`` in radians/metres,
-  in the order of the header's ``dofs``).
+  in the order of the header's ``dofs``) and ``raw_seq`` (format 2,
+  ``Tick.raw_seq``): the tick's frame held exactly the samples numbered below
+  it, so a re-solve replays those before stepping that tick; ``stale``, the
+  channels of the frame that were not fresh (indices into ``channels``, the
+  frame's channel names, written on the first tick and whenever they grow).
+
+Format 1 takes have neither ``seq`` nor ``raw_seq``; readers fall back to
+receive times.
 * ``/puppet/events`` – markers, record start/stop, device health changes.
 """
 
@@ -24,7 +33,7 @@ from typing import Any
 import numpy as np
 
 FORMAT = "puppet-take"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 HEADER = "/puppet/header"
 RAW = "/puppet/raw"
@@ -71,6 +80,10 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
                 "values": _NUM_ARRAY,
                 "device_times": {"type": "array", "items": {"type": ["number", "null"]}},
                 "receive_times": _NUM_ARRAY,
+                "seq": {
+                    "type": "integer",
+                    "description": "samples applied before this batch (its first sample's number)",
+                },
             },
             "required": ["device", "channels", "values", "receive_times"],
         },
@@ -93,7 +106,25 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
         {
             "type": "object",
             "title": "solved joint values per tick (rad, m)",
-            "properties": {"t": {"type": "number"}, "tick": {"type": "integer"}, "q": _NUM_ARRAY},
+            "properties": {
+                "t": {"type": "number"},
+                "tick": {"type": "integer"},
+                "q": _NUM_ARRAY,
+                "raw_seq": {
+                    "type": "integer",
+                    "description": "raw samples (by seq) applied before this tick's frame",
+                },
+                "stale": {
+                    "type": "array",
+                    "items": {"type": "integer"},
+                    "description": "frame channels (indices into channels) not fresh",
+                },
+                "channels": {
+                    "type": "array",
+                    "items": {"type": "string"},
+                    "description": "the frame's channel names, when they changed",
+                },
+            },
             "required": ["t", "q"],
         },
     ),

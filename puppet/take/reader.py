@@ -50,6 +50,8 @@ class RawSamples:
     device_time: Array  # NaN where the device has no clock
     receive_time: Array
     device: list[str]  # per sample
+    seq: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Each sample's number in the daemon's order (format 2); -1 in older takes."""
 
     def series(self, name: str) -> tuple[Array, Array]:
         """(receive times, values) of one channel."""
@@ -70,6 +72,21 @@ class Take:
     raw: RawSamples
     events: list[dict[str, Any]] = field(default_factory=list)
     complete: bool = True
+    raw_seq: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Per solved tick: raw samples (by ``seq``) in its frame (format 2); -1 in older takes."""
+    frames: list[tuple[list[str], list[int]] | None] = field(default_factory=list)
+    """Per solved tick: (the frame's channel names, indices of those not fresh), format 2."""
+
+    @property
+    def exact_replay(self) -> bool:
+        """Whether every tick and raw sample is numbered, so re-solve can be exact."""
+        return (
+            len(self.raw_seq) == len(self.times)
+            and bool(np.all(self.raw_seq >= 0))
+            and bool(np.all(self.raw.seq >= 0))
+            and len(self.frames) == len(self.times)
+            and all(f is not None for f in self.frames)
+        )
 
     @property
     def dofs(self) -> list[str]:
@@ -121,6 +138,10 @@ def read_take(path: str | Path) -> Take:
     dev_t: list[float] = []
     rec_t: list[float] = []
     devs: list[str] = []
+    seqs: list[int] = []
+    tick_seqs: list[int] = []
+    frames: list[tuple[list[str], list[int]] | None] = []
+    frame_names: list[str] | None = None
     events: list[dict[str, Any]] = []
     for topic, msg in iter_messages(p):
         data = json.loads(msg.data)
@@ -129,6 +150,12 @@ def read_take(path: str | Path) -> Take:
         elif topic == fmt.SOLVED:
             times.append(float(data["t"]))
             rows.append(_floats(data["q"]))
+            tick_seqs.append(int(data.get("raw_seq", -1)))
+            if "channels" in data:
+                frame_names = list(data["channels"])
+            stale = data.get("stale")
+            ok = stale is not None and frame_names is not None
+            frames.append((frame_names, list(stale)) if ok else None)  # type: ignore[arg-type]
         elif topic == fmt.TARGETS:
             ttimes.append(float(data["t"]))
             trows.append(_floats(data["values"]))
@@ -143,6 +170,9 @@ def read_take(path: str | Path) -> Take:
             dev_t.extend(_floats(dt))
             rec_t.extend(float(v) for v in data["receive_times"])
             devs.extend([data.get("device", "")] * len(data["channels"]))
+            first = data.get("seq")
+            n = len(data["channels"])
+            seqs.extend(range(int(first), int(first) + n) if first is not None else [-1] * n)
         elif topic == fmt.EVENTS:
             events.append(data)
     if header is None or header.get("format") != fmt.FORMAT:
@@ -156,6 +186,7 @@ def read_take(path: str | Path) -> Take:
         np.array(dev_t, dtype=float),
         np.array(rec_t, dtype=float),
         devs,
+        np.array(seqs, dtype=np.int64),
     )
     return Take(
         path=p,
@@ -167,4 +198,6 @@ def read_take(path: str | Path) -> Take:
         raw=raw,
         events=events,
         complete=not p.name.endswith(".partial"),
+        raw_seq=np.array(tick_seqs, dtype=np.int64),
+        frames=frames,
     )

@@ -127,6 +127,15 @@ class RecorderSink:
         self._last_tick = -1
         self._idle = threading.Event()
         self._idle.set()
+        # Samples the raw tap has seen. The daemon subscribes sinks before any
+        # device opens and taps under the channel table's lock, so this is the
+        # table's sample count, the numbering ``Tick.raw_seq`` uses.
+        self._tap_seq = 0
+        self._seq_ok = True
+        self._announced: str | None = None  # the take announced as started, until stopped
+        self._frame_n = -1  # channels in the last tick's frame (loop thread)
+        self._names: list[str] = []  # the frame's names (writer thread)
+        self._names_written = False  # by the open take
 
     @classmethod
     def for_directory(
@@ -196,6 +205,7 @@ class RecorderSink:
         self._poll_health(tick)
         if not self._recording:
             return
+        drops = self.drops
         self._put(
             (
                 "tick",
@@ -203,8 +213,21 @@ class RecorderSink:
                 tick.index,
                 tick.q.copy() if self.options.solved else None,
                 tick.targets.copy() if self.options.targets else None,
+                self._raw_seq(tick),
+                np.flatnonzero(~tick.fresh[: len(tick.channels)]),
+                self._frame_names(tick),
             )
         )
+        if self.drops != drops:
+            self._frame_n = -1  # the names may have been dropped with it: send them again
+
+    def _frame_names(self, tick: Tick) -> list[str] | None:
+        """The names behind ``tick.channels`` when they grew since the last tick."""
+        n = len(tick.channels)
+        if n == self._frame_n or self._ctx is None:
+            return None
+        self._frame_n = n
+        return list(self._ctx.channel_names())[:n]
 
     def close(self) -> None:
         self.stop()
@@ -221,10 +244,28 @@ class RecorderSink:
             self.drops += 1
 
     def _on_raw(self, device: str, samples: Sequence[Sample]) -> None:
+        seq = self._tap_seq
+        self._tap_seq = seq + len(samples)
         if self._recording and samples:
-            self._put(("raw", device, tuple(samples)))
+            self._put(("raw", device, tuple(samples), seq))
+
+    def _raw_seq(self, tick: Tick) -> int | None:
+        """``tick.raw_seq`` when it counts the samples this tap numbered, else None.
+
+        Every sample in a tick's frame went through the tap first, so a larger
+        ``raw_seq`` means the tap missed samples (subscribed late, or no tap):
+        the take then records no ``raw_seq`` and re-solve falls back to times.
+        """
+        if not self.options.raw:
+            return None
+        if self._seq_ok and tick.raw_seq > self._tap_seq:
+            self._seq_ok = False
+            log.warning("recorder: the raw tap missed samples; ticks get no raw_seq")
+        return tick.raw_seq if self._seq_ok else None
 
     def _on_event(self, ev: Event) -> None:
+        if ev.kind in (START, STOP) and "take" in ev.data:
+            return  # a recorder's announcement (ours or another's), not a command
         if ev.kind == START:
             self.record(ev.data.get("name"))
         elif ev.kind == STOP:
@@ -298,14 +339,19 @@ class RecorderSink:
     def _handle(self, writer: TakeWriter | None, item: tuple[Any, ...]) -> TakeWriter | None:
         kind = item[0]
         if kind == "tick" and writer is not None:
-            _, t, index, q, targets = item
+            _, t, index, q, targets, raw_seq, stale, names = item
             self._last_tick = index
+            if names is not None:
+                self._names, self._names_written = names, False
             if q is not None:
-                writer.solved(t, q, index)
+                # Each take carries the frame's names on its first tick and when they grow.
+                new = None if self._names_written else self._names
+                self._names_written = True
+                writer.solved(t, q, index, raw_seq, stale, new)
             if targets is not None:
                 writer.targets(t, targets, index)
         elif kind == "raw" and writer is not None:
-            writer.raw(item[1], item[2])
+            writer.raw(item[1], item[2], item[3])
         elif kind == "event" and writer is not None:
             writer.event(item[1], item[2], item[3])
         elif kind == "open":
@@ -313,7 +359,7 @@ class RecorderSink:
                 self._finish(writer)
             writer = self._open(item[1], item[2])
         elif kind == "close" and writer is not None:
-            writer.event(item[1], STOP, {})
+            writer.event(item[1], STOP, {"take": writer.path.stem})
             self._finish(writer)
             writer = None
         return writer
@@ -324,10 +370,23 @@ class RecorderSink:
         path = take_path(self.directory, name) if name else self._auto_path()
         header = build_header(self._ctx, path.stem, t)
         writer = TakeWriter(path, header, compression=self.options.compression)
-        writer.event(t, START, {"name": path.stem})
+        self._names_written = False
+        writer.event(t, START, {"take": path.stem, "name": path.stem})
         self.current = path
         log.info("recorder: recording %s", path)
+        self._announce(START, path.stem)
         return writer
+
+    def _announce(self, kind: str, take: str, **data: Any) -> None:
+        """Tell the loop (and so the HUD, the status display) a take started or stopped."""
+        if kind == STOP:
+            if self._announced is None:
+                return
+            self._announced = None
+        else:
+            self._announced = take
+        if self._ctx is not None:
+            self._ctx.post_event(Event(kind, self.clock.now(), {"take": take, **data}))
 
     def _auto_path(self) -> Path:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -339,9 +398,12 @@ class RecorderSink:
 
     def _finish(self, writer: TakeWriter) -> None:
         self.written += writer.messages
-        path = writer.finish()
+        try:
+            path = writer.finish()
+        finally:
+            self.current = None
+            self._announce(STOP, writer.path.stem)
         self.finished.append(path)
-        self.current = None
         log.info("recorder: finished %s (%d messages)", path, writer.messages)
 
     def _fail(self, writer: TakeWriter | None, exc: Exception) -> None:
@@ -354,3 +416,5 @@ class RecorderSink:
         self.current = None
         if self._ctx is not None:
             self._ctx.post_event(Event(ERROR, self.clock.now(), {"error": str(exc)}))
+        if self._announced is not None:
+            self._announce(STOP, self._announced, error=str(exc))

@@ -1,18 +1,27 @@
 """Re-solve a take: its raw samples through a (changed) mapping, filters or IK.
 
 The raw samples are replayed in file order into a fresh :class:`Pipeline`
-built from the new config (or the config stored in the take), stepped at a
-fixed rate on the take's own clock; the new take keeps the raw samples and
-events (so it can be re-solved again) with new targets and joint values.
+built from the new config (or the config stored in the take). A format 2 take
+numbers its samples (``seq``) and its ticks (``raw_seq``, the samples in the
+tick's frame), so each recorded tick is stepped exactly after its samples and
+before any later one: with the same config the result is the recorded one.
+Older takes (or ``--rate``) step by time instead: a tick sees the samples
+received before it. The new take keeps the raw samples (numbered) and events,
+so it can be re-solved again, with new targets and joint values.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import sys
 import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from puppet.channels import ChannelTable
 from puppet.errors import TakeError
 from puppet.take import format as fmt
 from puppet.take.reader import iter_messages, read_take
@@ -34,6 +43,34 @@ def load_config(take_header: dict[str, Any], config_path: Path | None) -> Any:
     return from_dict(tomllib.loads(text), source)
 
 
+class ReplayTable(ChannelTable):
+    """A channel table whose freshness is the recorded one (``frame``) while set.
+
+    Which channels were fresh depends on each driver's ``stale_after_s``, which
+    the take does not know; the recorder keeps, per tick, which were not.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.frame: tuple[list[str], list[int]] | None = None
+        self._slots: tuple[int, int, np.ndarray] | None = None  # (id(names), n, live index)
+
+    def fresh(self, now: float, n: int, out: np.ndarray) -> None:
+        if self.frame is None:
+            super().fresh(now, n, out)
+            return
+        names, stale = self.frame
+        if self._slots is None or self._slots[:2] != (id(names), n):
+            where = {name: j for j, name in enumerate(names)}
+            live = np.array([where.get(name, -1) for name in self.names()[:n]], dtype=np.intp)
+            self._slots = (id(names), n, live)
+        live = self._slots[2]
+        fresh = np.ones(len(names) + 1, dtype=bool)
+        fresh[stale] = False
+        fresh[-1] = False  # a channel the live frame did not have yet
+        out[:n] = fresh[live]
+
+
 def resolve_take(
     take_path: Path, out: Path, config_path: Path | None = None, rate_hz: float | None = None
 ) -> str:
@@ -43,7 +80,9 @@ def resolve_take(
     if len(take.raw.value) == 0:
         raise TakeError(f"{take_path}: no raw samples to re-solve")
     config = load_config(take.header, config_path)
-    pipeline = Pipeline(config)
+    exact = rate_hz is None and len(take.times) > 1 and take.exact_replay
+    table = ReplayTable() if exact else ChannelTable()
+    pipeline = Pipeline(config, table)
     rate = rate_hz or (take.rate_hz() if len(take.times) > 1 else config.daemon.rate_hz)
     period = 1.0 / rate
     text = None
@@ -75,35 +114,72 @@ def resolve_take(
     else:
         n = int((end - start) * rate) + 1
         schedule = [start + k * period for k in range(n)]
+    # Exact: tick k is stepped once the first raw_seq[k] samples (in the daemon's
+    # order) are applied, and before any later one, so its frame equals the live one.
+    # Otherwise (format 1, or --rate): a tick sees the samples received before it.
+    gates = [int(r) for r in take.raw_seq] if exact else []
     writer = TakeWriter(out, header)
     ticks = 0
+    applied = 0  # next sample number: the new take's ticks record it as raw_seq
 
-    def step_until(limit: float) -> None:
+    def step(now: float) -> None:
         nonlocal ticks
+        if isinstance(table, ReplayTable):
+            table.frame = take.frames[ticks]
+        tick = pipeline.step(now)
+        writer.solved(now, tick.q, ticks, gates[ticks] if exact else applied)
+        writer.targets(now, tick.targets, ticks)
+        ticks += 1
+
+    def step_until_time(limit: float) -> None:
         while ticks < len(schedule) and schedule[ticks] <= limit:
-            now = schedule[ticks]
-            tick = pipeline.step(now)
-            writer.solved(now, tick.q, ticks)
-            writer.targets(now, tick.targets, ticks)
-            ticks += 1
+            step(schedule[ticks])
+
+    def step_until_seq(seq: int) -> None:
+        while ticks < len(schedule) and gates[ticks] <= seq:
+            step(schedule[ticks])
 
     try:
         for topic, msg in iter_messages(take.path):
             if topic == fmt.RAW:
                 data = json.loads(msg.data)
                 recv = data["receive_times"]
-                step_until(min(recv) - 1e-12)  # ticks before this batch arrived
-                for ch, v, dt, rt in zip(
-                    data["channels"], data["values"], data.get("device_times") or [], recv
+                n = len(data["channels"])
+                first = data.get("seq")
+                seq = applied if first is None else int(first)
+                if not exact:
+                    step_until_time(min(recv) - 1e-12)  # ticks before this batch arrived
+                device_times = data.get("device_times") or [None] * n
+                for j, (ch, v, dt, rt) in enumerate(
+                    zip(data["channels"], data["values"], device_times, recv, strict=True)
                 ):
-                    if v is not None:
-                        pipeline.channels.update(Sample(ch, float(v), dt, float(rt)))
-                writer.copy(topic, msg.log_time, msg.data)
+                    if exact:
+                        step_until_seq(seq + j)
+                    # null is how JSON carries a NaN the device sent: apply it as read.
+                    value = math.nan if v is None else float(v)
+                    table.update(Sample(ch, value, dt, float(rt)))
+                applied = seq + n
+                if first is None:  # number the samples, so the new take replays exactly
+                    data["seq"] = seq
+                    writer.copy(topic, msg.log_time, fmt.encode(data))
+                else:
+                    writer.copy(topic, msg.log_time, msg.data)
             elif topic == fmt.EVENTS:
                 writer.copy(topic, msg.log_time, msg.data)
-        step_until(float("inf"))
+        if exact:
+            step_until_seq(sys.maxsize)
+        step_until_time(math.inf)
         writer.finish()
     except BaseException:
         writer.abort()
         raise
-    return f"re-solved {take_path} → {out}: {ticks} ticks ({'at the recorded tick times' if rate_hz is None and len(take.times) > 1 else f'at {rate:.4g} Hz'}), {len(take.raw.value)} raw samples"
+    how = (
+        "exactly, in the recorded sample order"
+        if exact
+        else "at the recorded tick times"
+        if rate_hz is None and len(take.times) > 1
+        else f"at {rate:.4g} Hz"
+    )
+    return (
+        f"re-solved {take_path} → {out}: {ticks} ticks ({how}), {len(take.raw.value)} raw samples"
+    )

@@ -101,27 +101,43 @@ class TakeWriter:
         )
         self.messages += 1
 
-    def raw(self, device: str, samples: Sequence[Sample]) -> None:
+    def raw(self, device: str, samples: Sequence[Sample], seq: int | None = None) -> None:
+        """One read batch; ``seq``: samples applied before it (see :mod:`format`)."""
         if not samples:
             return
         recv = [s.receive_time for s in samples]
-        self._write(
-            fmt.RAW,
-            recv[-1],
-            {
-                "t": recv[-1],
-                "device": device,
-                "channels": [s.channel for s in samples],
-                "values": fmt.numbers([s.value for s in samples]),
-                "device_times": [
-                    None if s.device_time is None else float(s.device_time) for s in samples
-                ],
-                "receive_times": recv,
-            },
-        )
+        message: dict[str, Any] = {
+            "t": recv[-1],
+            "device": device,
+            "channels": [s.channel for s in samples],
+            "values": fmt.numbers([s.value for s in samples]),
+            "device_times": [
+                None if s.device_time is None else float(s.device_time) for s in samples
+            ],
+            "receive_times": recv,
+        }
+        if seq is not None:
+            message["seq"] = seq
+        self._write(fmt.RAW, recv[-1], message)
 
-    def solved(self, t: float, q: np.ndarray, tick: int = 0) -> None:
-        self._write(fmt.SOLVED, t, {"t": t, "tick": tick, "q": fmt.numbers(q)})
+    def solved(
+        self,
+        t: float,
+        q: np.ndarray,
+        tick: int = 0,
+        raw_seq: int | None = None,
+        stale: Sequence[int] | None = None,
+        channels: Sequence[str] | None = None,
+    ) -> None:
+        """One tick's joints; ``raw_seq``/``stale``/``channels``: its frame (see :mod:`format`)."""
+        message: dict[str, Any] = {"t": t, "tick": tick, "q": fmt.numbers(q)}
+        if raw_seq is not None:
+            message["raw_seq"] = raw_seq
+        if stale is not None:
+            message["stale"] = [int(i) for i in stale]
+        if channels is not None:
+            message["channels"] = list(channels)
+        self._write(fmt.SOLVED, t, message)
 
     def targets(self, t: float, values: np.ndarray, tick: int = 0) -> None:
         self._write(fmt.TARGETS, t, {"t": t, "tick": tick, "values": fmt.numbers(values)})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -130,7 +131,9 @@ def test_record_then_resolve_reproduces_and_follows_new_config(tmp_path: Path) -
     # A changed mapping: un-invert the inverted bindings → the new take follows it.
     text = demo.read_text()
     assert "invert = true" in text
-    changed = tmp_path / "changed.toml"
+    # Next to a copy of the configs, so the demo's relative paths (the DBC file) resolve.
+    shutil.copytree(demo.parent, tmp_path / "configs")
+    changed = tmp_path / "configs" / "changed.toml"
     changed.write_text(text.replace("invert = true", "invert = false"))
     new = tmp_path / "new.mcap"
     assert (
