@@ -199,6 +199,11 @@ class DynamixelBusMock:
         with self._lock:
             self.bus.clear(dxl_id)
 
+    def pending_faults(self, dxl_id: int | None = None) -> int:
+        """Injected faults not yet used up (on ``dxl_id``, or on any servo)."""
+        with self._lock:
+            return sum(1 for f in self.bus.faults if dxl_id is None or f.id == dxl_id)
+
     def vanish(self, downtime_s: float) -> None:
         """Unplug: the pty closes now and a new one appears after ``downtime_s``."""
         with self._lock:

@@ -9,6 +9,7 @@ when one is set (a script or a replay), otherwise it stays where it is.
 from __future__ import annotations
 
 import struct
+from collections import deque
 from collections.abc import Callable
 
 from drivers.dynamixel import protocol as p
@@ -39,6 +40,8 @@ class Servo:
         self.motion: Motion | None = None
         self._t = 0.0
         self._last_instruction = 0.0
+        # every Goal Position received, as (bus time, ticks): tests check what went on the wire
+        self.goal_log: deque[tuple[float, int]] = deque(maxlen=100_000)
         self._watchdog_tripped = False
         self._store("goal_position", round(self.position))
         self._publish()
@@ -100,6 +103,9 @@ class Servo:
             return p.ERR_ACCESS  # EEPROM is locked while torque is on
         torque_before = self.torque
         self.table[address:end] = data
+        goal = self.model.fields["goal_position"]
+        if _overlaps(goal.address, goal.size, address, end):
+            self.goal_log.append((t, self._load("goal_position")))
         if not torque_before and self.torque:
             # torque on: hold where we are until a goal arrives
             if not _overlaps(self.model.fields["goal_position"].address, 4, address, end):

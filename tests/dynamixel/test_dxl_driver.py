@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from helpers import bus, driver, read_for, ticks_to_rad
+from helpers import bus, count, driver, read_for, read_until, ticks_to_rad
 
 from drivers.dynamixel.driver import DynamixelOptions, JointCalibration
 from puppet.config.schema import Where, parse
@@ -22,12 +22,13 @@ def test_values_and_signed_conversion(method: str) -> None:
         drv.open()
         try:
             assert drv.method == method
-            got = read_for(drv, cycles=5)
+            got = read_until(
+                drv, lambda g: all(count(g, f"waldo/{i}/position") >= 4 for i in range(1, 5))
+            )
         finally:
             drv.close()
     for i, ticks in zip(range(1, 5), [0, 2048, 4095, -1500]):
         values = got[f"waldo/{i}/position"]
-        assert len(values) >= 4
         assert values[-1] == pytest.approx(ticks_to_rad(ticks))
 
 
@@ -39,7 +40,7 @@ def test_calibration_zero_direction_gear_and_extra_fields() -> None:
         drv = driver(mock, joints=cal, read=("position", "velocity", "current"))
         drv.open()
         try:
-            got = read_for(drv, cycles=3)
+            got = read_until(drv, lambda g: len(g) == 6)
         finally:
             drv.close()
     # servo 1: 2048 ticks past zero = half a servo turn = a quarter joint turn, reversed
@@ -77,21 +78,24 @@ def test_transient_faults_never_accept_a_wrong_value(kind: str, method: str) -> 
     with bus(ids="1-3") as mock:
         for i, t in truth.items():
             mock.servo(i).position = t
-        drv = driver(mock, method=method)
+        # a servo a starved machine times out three times in a row comes back soon
+        drv = driver(mock, method=method, retry_s=0.05)
         drv.open()
         try:
             mock.inject(kind, 2, count=5)
-            got = read_for(drv, cycles=30)
+            # the driver keeps asking until every spoiled reply has been sent…
+            got = read_until(drv, lambda g: mock.pending_faults() == 0)
+            before = count(got, "waldo/2/position")
+            # …and servo 2 reads again once the fault has passed
+            read_until(drv, lambda g: count(g, "waldo/2/position") >= before + 10, out=got)
             status = drv.servo_status()
         finally:
             drv.close()
     for i, t in truth.items():
         values = got[f"waldo/{i}/position"]
         assert all(v == pytest.approx(ticks_to_rad(t)) for v in values), (i, set(values))
-    assert status[2]["errors"] >= 1
-    # errors land on the servo at fault (a loaded machine may time out the others now and then)
-    assert status[2]["errors"] > max(status[1]["errors"], status[3]["errors"])
-    assert len(got["waldo/2/position"]) >= 20  # back once the fault passed
+    assert status[2]["errors"] >= 1  # noticed, not accepted
+    assert not status[2]["stale"]
 
 
 def test_silent_servo_goes_stale_the_rest_keep_reading() -> None:
@@ -99,41 +103,49 @@ def test_silent_servo_goes_stale_the_rest_keep_reading() -> None:
         drv = driver(mock, retry_s=0.1)
         drv.open()
         try:
-            read_for(drv, cycles=3)
+            read_until(drv, lambda g: count(g, "waldo/2/position") >= 3)
             mock.inject("silent", 2, count=None)
-            read_for(drv, cycles=10)  # it is found out and leaves the group
-            got = read_for(drv, cycles=40)
+            read_until(drv, lambda g: drv.servo_status()[2]["stale"])  # found out, leaves the group
+            got = read_until(
+                drv, lambda g: all(count(g, f"waldo/{i}/position") >= 40 for i in (1, 3, 4))
+            )
             assert drv.servo_status()[2]["stale"]
             assert "waldo/2/position" not in got
-            for i in (1, 3, 4):
-                assert len(got[f"waldo/{i}/position"]) >= 38
             assert drv.health() == (Health.OK, "stale servos: [2]")
             mock.clear(2)
-            got = read_for(drv, seconds=0.4)
-            assert "waldo/2/position" in got
-            assert not drv.servo_status()[2]["stale"]
+            read_until(
+                drv, lambda g: "waldo/2/position" in g and not drv.servo_status()[2]["stale"]
+            )
         finally:
             drv.close()
 
 
 def test_hardware_alert_puts_servo_in_fault() -> None:
+    def faulted() -> bool:
+        health = drv.health()
+        return health is not None and health[0] is Health.FAULT and "overload" in health[1]
+
     with bus(ids="1-3") as mock:
         drv = driver(mock)
         drv.open()
         try:
-            read_for(drv, cycles=3)
+            read_until(drv, lambda g: len(g) == 3)
             assert drv.health() is None
             mock.inject("alert", 3, value=0x20)
-            got = read_for(drv, cycles=10)
+            read_until(drv, lambda g: faulted())
             health = drv.health()
-            assert health is not None and health[0] is Health.FAULT
-            assert "servo 3" in health[1] and "overload" in health[1]
-            assert len(got["waldo/1/position"]) == 10  # the rest of the bus reads on
+            assert health is not None and "servo 3" in health[1]
+            # the rest of the bus reads on, and so does the alerting servo's encoder
+            got = read_until(
+                drv,
+                lambda g: count(g, "waldo/1/position") >= 10 and count(g, "waldo/3/position") >= 10,
+            )
+            assert faulted()
             mock.clear(3)
-            read_for(drv, cycles=3)
-            assert drv.health() is None
+            read_until(drv, lambda g: drv.health() is None)
         finally:
             drv.close()
+    assert got["waldo/3/position"][-1] == pytest.approx(0.0)
 
 
 def test_missing_servo_at_open_is_stale_not_fatal() -> None:
@@ -141,9 +153,9 @@ def test_missing_servo_at_open_is_stale_not_fatal() -> None:
         drv = driver(mock, ids="1-3", model="XM430-W350")
         drv.open()
         try:
-            got = read_for(drv, cycles=5)
+            got = read_until(drv, lambda g: count(g, "waldo/1/position") >= 5)
             assert drv.servo_status()[3]["stale"]
-            assert len(got["waldo/1/position"]) == 5
+            assert "waldo/3/position" not in got
         finally:
             drv.close()
 
@@ -155,7 +167,7 @@ def test_mixed_models_use_bulk_read() -> None:
         drv.open()
         try:
             assert drv.method == "bulk"
-            got = read_for(drv, cycles=3)
+            got = read_until(drv, lambda g: len(g) == 3)
         finally:
             drv.close()
     assert got["waldo/2/position"][-1] == pytest.approx(

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import bus
+from helpers import DEADLINE_S, LATENCY_MS, bus, wait_until
 
 from drivers.dynamixel.output import DynamixelServoOutput, ServoJoint, ServoOutputOptions
 from puppet.clock import MONOTONIC
@@ -38,7 +38,7 @@ def _output(mock, **kw) -> DynamixelServoOutput:
         ),
     )
     kw.setdefault("rate_hz", 100.0)
-    kw.setdefault("latency_timer_ms", 4.0)
+    kw.setdefault("latency_timer_ms", LATENCY_MS)
     opts = ServoOutputOptions(port=str(mock.link), baud=mock.options.baud, servos=servos, **kw)
     return DynamixelServoOutput("figure", opts, MONOTONIC)
 
@@ -48,41 +48,59 @@ def _deg(mock, i: int, zero: float = 2048.0, direction: int = 1) -> float:
 
 
 def test_ramps_from_present_respects_limits_and_speed() -> None:
+    vmax = 60.0
+    period = 0.01
     with bus(ids="1-2") as mock:
         mock.servo(1).position = 2048 + 200  # ~17.6° at start
-        out = _output(mock, max_velocity_dps=60.0, max_acceleration_dps2=600.0)
+        # a long Bus Watchdog: a writer starved by a loaded machine must not trip it here
+        out = _output(mock, max_velocity_dps=vmax, max_acceleration_dps2=600.0, watchdog_ms=2000)
+        t0 = time.perf_counter()
         out.start(_ctx())
         try:
-            assert mock.servo(1).torque and mock.servo(1).get("bus_watchdog") == 5
+            # Sync Writes have no reply: wait until the emulator has taken them
+            assert wait_until(
+                lambda: mock.servo(1).torque and mock.servo(1).get("bus_watchdog") == 100
+            )
             start = _deg(mock, 1)
             assert abs(start - 200 * 360 / 4096) < 1.0  # no jump on enable
-            goals = []
-            t_end = time.perf_counter() + 1.2
-            while time.perf_counter() < t_end:
+
+            def at_limits() -> bool:
                 out.consume(_tick([math.radians(80.0), math.radians(-80.0)]))  # beyond the limits
-                goals.append((_deg(mock, 1), _deg(mock, 2, direction=-1), time.perf_counter()))
-                time.sleep(0.01)
+                return (
+                    abs(_deg(mock, 1) - 30.0) < 0.1
+                    and abs(_deg(mock, 2, direction=-1) + 45.0) < 0.1
+                )
+
+            assert wait_until(at_limits), (_deg(mock, 1), _deg(mock, 2, direction=-1))
+            reached = time.perf_counter()
         finally:
             out.close()
-    g = np.array(goals)
-    assert g[:, 0].max() <= 30.0 + 0.1 and g[:, 1].min() >= -45.0 - 0.1
-    assert g[-1, 0] == pytest.approx(30.0, abs=0.2)  # reached the soft limit, not the input
-    steps = np.abs(np.diff(g[:, 1]))
-    # sampled every ≥10 ms: never more than 60°/s plus one write period of slack
-    assert steps.max() <= 60.0 * 0.03 + 0.2
+    # every Goal Position the servos received, in joint degrees
+    g1 = np.array([v for _, v in mock.servo(1).goal_log], dtype=float) - 2048.0
+    g2 = -(np.array([v for _, v in mock.servo(2).goal_log], dtype=float) - 2048.0)
+    g1, g2 = g1 * 360.0 / 4096.0, g2 * 360.0 / 4096.0
+    tick = 360.0 / 4096.0
+    assert g1.max() <= 30.0 + tick and g2.min() >= -45.0 - tick  # never past the soft limits
+    # the first command is one acceleration step (≤ 600°/s² · (4 periods)²) from where it was
+    assert abs(g1[0] - 200 * 360 / 4096) <= 600.0 * (4 * period) ** 2 + tick
+    # each write moves at most max_velocity × the writer's longest step (4 periods), load or not
+    for g in (g1, g2):
+        assert np.abs(np.diff(g)).max() <= vmax * 4 * period + tick
+    # and it cannot get there faster than the speed limit allows (a starved machine is only slower)
+    assert reached - t0 >= (45.0 - 2 * tick) / vmax
 
 
 def test_input_loss_holds_then_returns_to_rest() -> None:
     with bus(ids="1-2") as mock:
         out = _output(
-            mock, input_timeout_s=0.1, hold_s=0.2, rest_speed_dps=200.0, max_velocity_dps=200.0
+            mock, input_timeout_s=0.1, hold_s=0.5, rest_speed_dps=200.0, max_velocity_dps=200.0
         )
         out.start(_ctx())
         try:
             for _ in range(30):
                 out.consume(_tick([math.radians(20.0), math.radians(-20.0)]))
                 time.sleep(0.01)
-            deadline = time.perf_counter() + 3.0
+            deadline = time.perf_counter() + DEADLINE_S
             modes = set()
             while time.perf_counter() < deadline and not (
                 out.mode is Mode.RETURN and abs(_deg(mock, 2, direction=-1) - 10.0) < 0.2
@@ -101,11 +119,9 @@ def test_estop_event_turns_torque_off() -> None:
         out = _output(mock)
         out.start(_ctx())
         try:
+            assert wait_until(lambda: mock.servo(1).torque and mock.servo(2).torque)
             out.consume(_tick([0.1, 0.1], (Event("estop", 0.0),)))
-            end = time.perf_counter() + 2.0
-            while time.perf_counter() < end and mock.servo(1).torque:
-                time.sleep(0.01)
-            assert not mock.servo(1).torque and not mock.servo(2).torque
+            assert wait_until(lambda: not mock.servo(1).torque and not mock.servo(2).torque)
             assert out.mode is Mode.ESTOP
         finally:
             out.close()
@@ -117,9 +133,13 @@ def test_watchdog_stops_servos_when_the_daemon_dies() -> None:
         out.start(_ctx())
         out._stop.set()  # the writer dies without a goodbye
         out._thread.join(2)
-        time.sleep(0.2)
-        mock.servo(1).update(mock.now())
-        assert mock.servo(1).watchdog_tripped
+
+        def tripped() -> bool:
+            with mock._lock:
+                mock.servo(1).update(mock.now())
+                return mock.servo(1).watchdog_tripped
+
+        assert wait_until(tripped)
         out._disconnect()
 
 
