@@ -121,13 +121,20 @@ def resolve_take(
     writer = TakeWriter(out, header)
     ticks = 0
     applied = 0  # next sample number: the new take's ticks record it as raw_seq
+    frame_names: list[list[str]] = []  # the new take's frame names, once written
 
     def step(now: float) -> None:
         nonlocal ticks
         if isinstance(table, ReplayTable):
             table.frame = take.frames[ticks]
         tick = pipeline.step(now)
-        writer.solved(now, tick.q, ticks, gates[ticks] if exact else applied)
+        n = len(tick.channels)
+        names = None
+        if not frame_names or n != len(frame_names[0]):  # the first tick, and growth
+            frame_names[:] = [table.names()[:n]]
+            names = frame_names[0]
+        stale = np.flatnonzero(~tick.fresh[:n])
+        writer.solved(now, tick.q, ticks, gates[ticks] if exact else applied, stale, names)
         writer.targets(now, tick.targets, ticks)
         ticks += 1
 

@@ -126,7 +126,7 @@ class TakeWriter:
         q: np.ndarray,
         tick: int = 0,
         raw_seq: int | None = None,
-        stale: Sequence[int] | None = None,
+        stale: Sequence[int] | np.ndarray | None = None,
         channels: Sequence[str] | None = None,
     ) -> None:
         """One tick's joints; ``raw_seq``/``stale``/``channels``: its frame (see :mod:`format`)."""

@@ -177,3 +177,52 @@ def test_kill_minus_nine_keeps_a_synced_prefix(tmp_path: Path) -> None:
         assert len(ticks) - 1 >= synced, f"lost synced ticks: have {len(ticks)}, synced {synced}"
         _raw_t, raw_v = take.raw.series("dev/0")
         assert np.array_equal(raw_v, np.arange(len(raw_v)))
+
+
+def test_recorder_announces_takes_for_the_hud(tmp_path: Path) -> None:
+    """``record.start``/``record.stop`` with ``{"take": name}``; the HUD shows REC from them."""
+    from puppet.view.hud import RecordState
+
+    sink, fake, maker, clock = _sink(tmp_path)
+    hud = RecordState()
+    toggle = (Event("record.toggle", clock.now(), {"name": "first"}),)
+    for i, events in enumerate([toggle, (), (), (Event("record.start", 0.0, {"name": "b"}),)]):
+        sink.consume(maker.tick(i, clock.now(), events))
+        assert sink.wait_idle()
+    posted = [(e.kind, e.data.get("take")) for e in fake.events]
+    assert posted == [("record.start", "first"), ("record.stop", "first"), ("record.start", "b")]
+    hud.feed(fake.events)
+    assert hud.recording and hud.take == "b"
+    # The announcements come back in the next ticks: they are news, not commands.
+    sink.consume(maker.tick(4, clock.now(), tuple(fake.events)))
+    sink.stop()
+    assert sink.wait_idle()
+    assert sink.finished == [tmp_path / "first.mcap", tmp_path / "b.mcap"]
+    assert fake.events[-1].kind == "record.stop" and fake.events[-1].data == {"take": "b"}
+    hud.feed(fake.events[-1:])
+    assert not hud.recording and hud.take == "b"
+    kinds = [(e["kind"], e["data"].get("take")) for e in read_take(sink.finished[1]).events]
+    assert kinds[0] == ("record.start", "b") and kinds[-1] == ("record.stop", "b")
+    assert sum(k == "record.start" for k, _ in kinds) == 1
+    sink.close()
+
+
+def test_a_write_error_announces_the_stop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    sink, fake, maker, clock = _sink(tmp_path)
+    sink.record("doomed")
+    sink.consume(maker.tick(0, clock.now()))
+    assert sink.wait_idle()
+    from puppet.take import writer as wmod
+
+    def disk_full(self: object, *a: object, **k: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(wmod.TakeWriter, "solved", disk_full)
+    sink.consume(maker.tick(1, clock.now()))
+    assert sink.wait_idle()
+    stops = [e for e in fake.events if e.kind == "record.stop"]
+    assert (
+        len(stops) == 1 and stops[0].data["take"] == "doomed" and "space" in stops[0].data["error"]
+    )
+    sink.close()
+    monkeypatch.undo()
