@@ -211,3 +211,65 @@ def to_matrix(q: npt.ArrayLike) -> Array:
 def to_xyzw(q: npt.ArrayLike) -> Array:
     qa = np.asarray(q, dtype=float)
     return np.concatenate([qa[..., 1:], qa[..., :1]], axis=-1)
+
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def from_euler(angles: npt.ArrayLike, order: str) -> Array:
+    """Quaternion of Euler angles ``(..., 3)`` applied as written: ``"zxy"`` is ``Rz·Rx·Ry``.
+
+    The rig's convention (BVH's channel order), so a ball joint's three dofs
+    in its ``order`` map to one orientation.
+    """
+    a = np.asarray(angles, dtype=float)
+    half = a / 2
+    out = np.zeros((*a.shape[:-1], 4))
+    out[..., 0] = 1.0
+    for n, letter in enumerate(order):
+        r = np.zeros((*a.shape[:-1], 4))
+        r[..., 0] = np.cos(half[..., n])
+        r[..., 1 + _AXIS[letter]] = np.sin(half[..., n])
+        out = multiply(out, r)
+    return out
+
+
+def to_euler(q: npt.ArrayLike, order: str, near: npt.ArrayLike | None = None) -> Array:
+    """Euler angles ``(..., 3)`` in ``order`` (a permutation of ``"xyz"``) of unit quaternions.
+
+    Every orientation has two solutions, ``(a, b, c)`` and ``(a+π, π-b, c+π)``,
+    and each angle is defined modulo 2π. With ``near`` the solution closest to
+    it is returned, each angle unwrapped to within π of it, so a sequence of
+    orientations gives continuous angles (a crossfade stays near its ends).
+    Without ``near``: the principal solution, the middle angle in [-π/2, π/2].
+    At gimbal lock (middle angle ±π/2) the first angle is taken from ``near``
+    (or 0) and the last one carries the rest.
+    """
+    i, j, k = (_AXIS[c] for c in order)
+    if sorted((i, j, k)) != [0, 1, 2]:
+        raise ValueError(f"order {order!r} is not a permutation of 'xyz'")
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0  # even permutations: xyz, yzx, zxy
+    m = to_matrix(q)
+    ref = None if near is None else np.asarray(near, dtype=float)
+    sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
+    b = np.arcsin(sb)
+    locked = np.abs(sb) > 1.0 - 1e-12
+    a_free = np.arctan2(-sign * m[..., j, k], m[..., k, k])
+    a = np.where(locked, 0.0 if ref is None else ref[..., 0], a_free)
+    # The last angle from what is left: (R_i(a) R_j(b))ᵀ R is a rotation about axis k.
+    first = from_euler(np.stack([a, b, np.zeros_like(a)], axis=-1), order)
+    rest = to_matrix(multiply(conjugate(first), np.asarray(q, dtype=float)))
+    p, r = (k + 1) % 3, (k + 2) % 3
+    c = np.arctan2(rest[..., r, p], rest[..., p, p])
+    principal = np.stack([a, b, c], axis=-1)
+    if ref is None:
+        return principal
+    flipped = np.stack([a + np.pi, np.pi - b, c + np.pi], axis=-1)
+    flipped = np.where(locked[..., None], principal, flipped)
+
+    def unwrap(e: Array) -> Array:
+        return np.asarray(e + 2 * np.pi * np.round((ref - e) / (2 * np.pi)))
+
+    e1, e2 = unwrap(principal), unwrap(flipped)
+    better = np.sum((e2 - ref) ** 2, axis=-1) < np.sum((e1 - ref) ** 2, axis=-1)
+    return np.asarray(np.where(better[..., None], e2, e1))

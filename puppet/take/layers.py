@@ -14,8 +14,10 @@ pass layers over that.
 
 Dofs are matched by name between the take's rig and the live rig; arming
 accepts joint names (all their dofs), dof names, and device channels (the
-dofs of the bindings that read them). Crossfades blend each dof linearly with
-a smoothstep weight (Euler angles blended per dof: fine over short fades).
+dofs of the bindings that read them). Crossfades follow a smoothstep weight:
+a joint whose three rotation dofs (ball, or a free joint's rotation) are all
+armed is slerped as one orientation, the shortest way round, and turned back
+into its Euler angles nearest the per-dof blend; other dofs blend linearly.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from puppet.anim.quat import from_euler, slerp, to_euler
 from puppet.anim.timewarp import smoothstep
 from puppet.errors import TakeError
-from puppet.rig.skeleton import Skeleton
+from puppet.rig.skeleton import DofKind, JointKind, Skeleton
 from puppet.take.reader import Take
 
 Array = npt.NDArray[np.float64]
@@ -137,6 +140,21 @@ def resolve_armed(names: Sequence[str], skeleton: Skeleton, config: Any = None) 
     return dofs
 
 
+def ball_groups(
+    skeleton: Skeleton, names: Sequence[str], armed: set[str]
+) -> list[tuple[str, npt.NDArray[np.intp]]]:
+    """Joints with three armed rotation dofs: (order, columns ``(g, 3)`` into ``names``)."""
+    where = {n: i for i, n in enumerate(names)}
+    by_order: dict[str, list[list[int]]] = {}
+    for spec in skeleton.joints:
+        if spec.kind not in (JointKind.BALL, JointKind.FREE):
+            continue
+        rot = [d for d, kind, _ in spec.dofs() if kind is DofKind.ROTATION]
+        if len(rot) == 3 and all(d in armed and d in where for d in rot):
+            by_order.setdefault(spec.order, []).append([where[d] for d in rot])
+    return [(o, np.array(c, dtype=np.intp)) for o, c in by_order.items()]
+
+
 class PassLayer:
     """A layered pass over a take: armed dofs live between punch-in and punch-out."""
 
@@ -163,6 +181,7 @@ class PassLayer:
         armed_set = set(self.armed)
         self._armed = np.array([n in armed_set for n in self.sampler.names], dtype=bool)
         self._live = np.empty(len(self.sampler.names))
+        self.balls = ball_groups(skeleton, self.sampler.names, armed_set)
         self.origin: float | None = None
         self.take_time = self.punch_in - self.pre_roll
         self.weight = 0.0
@@ -187,6 +206,11 @@ class PassLayer:
         self.weight = w
         np.take(q, idx, out=self._live)
         blended = np.where(self._armed, base * (1.0 - w) + self._live * w, base)
+        if 0.0 < w < 1.0:  # at the ends the linear blend is exactly the take or live
+            for order, cols in self.balls:
+                a = from_euler(base[cols], order)
+                b = from_euler(self._live[cols], order)
+                blended[cols] = to_euler(slerp(a, b, w), order, near=blended[cols])
         q[idx] = blended
 
     def finished(self, now: float) -> bool:

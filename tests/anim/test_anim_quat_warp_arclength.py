@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from puppet.anim import arclength as al
@@ -158,3 +158,38 @@ def test_arc_length_of_time_keyed_catmull_rom() -> None:
     assert np.allclose(line.derivative([-1.0, 3.0]), 0.0)
     motion = al.PathMotion(line, al.SpeedProfile([0.0, 1.0], [5.0, 5.0]))
     assert np.allclose(motion([0.0, 0.5, 1.0]), [[0.0, 0.0], [1.5, 2.0], [3.0, 4.0]], atol=1e-8)
+
+
+ORDERS = ["xyz", "xzy", "yxz", "yzx", "zxy", "zyx"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sampled_from(ORDERS),
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+)
+def test_euler_round_trip_in_every_order(order: str, angles: list[float]) -> None:
+    e = np.array(angles)
+    qu = q.from_euler(e, order)
+    # Against matrices composed by hand, left to right as written.
+    axes = {"x": [1.0, 0, 0], "y": [0, 1.0, 0], "z": [0, 0, 1.0]}
+    m = np.eye(3)
+    for letter, a in zip(order, e, strict=True):
+        m = m @ q.to_matrix(q.from_axis_angle(axes[letter], a))
+    assert np.allclose(q.to_matrix(qu), m, atol=1e-12)
+    back = q.to_euler(qu, order)
+    assert abs(back[1]) <= np.pi / 2 + 1e-12
+    assert float(q.angle_between(q.from_euler(back, order), qu)) < 1e-6
+    # With ``near`` the very angles come back (the other solution, 2π shifts and all),
+    # away from gimbal lock (where only the sum or difference of the outer angles counts).
+    assume(abs(np.cos(e[1])) > 1e-3)
+    assert np.allclose(q.to_euler(qu, order, near=e + 0.1), e, atol=1e-6)
+
+
+def test_euler_at_gimbal_lock_keeps_the_orientation() -> None:
+    for order in ORDERS:
+        e = np.array([0.4, np.pi / 2, -0.3])
+        qu = q.from_euler(e, order)
+        got = q.to_euler(qu, order, near=[0.4, 1.5, 0.0])
+        assert float(q.angle_between(q.from_euler(got, order), qu)) < 1e-6
+        assert np.isclose(got[0], 0.4)  # the free first angle follows ``near``

@@ -75,3 +75,62 @@ def test_arming_by_joint_dof_and_unknown() -> None:
     assert resolve_armed(["knee", "pelvis.x"], sk) == ["knee", "pelvis.x"]
     with pytest.raises(TakeError):
         resolve_armed(["nothing"], sk)
+
+
+def test_crossfade_slerps_an_armed_ball_joint(tmp_path: Path) -> None:
+    """The fade turns the joint the short way at constant angular speed (FK checks it)."""
+    from puppet.anim import quat
+    from puppet.rig import ForwardKinematics, Pose
+
+    sk = small_skeleton()
+    pelvis = [sk.dof_index[d] for d in ("pelvis.z", "pelvis.x", "pelvis.y")]
+    times = np.arange(0, 4.01, 0.1)
+    q_take = np.zeros((len(times), sk.n_dofs))
+    q_take[:, pelvis] = np.radians([80.0, 50.0, -70.0])  # held in the take
+    take = read_take(write_solved_take(tmp_path / "b.mcap", sk, times, q_take, name="b"))
+    live_euler = np.radians([-60.0, -40.0, 90.0])
+    layer = PassLayer(
+        take, sk, ["pelvis"], punch_in=1.0, punch_out=3.0, pre_roll=0.0, crossfade=1.0
+    )
+    pose, fk = Pose(sk), ForwardKinematics(sk)
+    start = quat.from_euler(q_take[0, pelvis], "zxy")
+    end = quat.from_euler(live_euler, "zxy")
+    total = float(quat.angle_between(start, end))
+    assert total > np.radians(100)
+    euler = []
+    for t in np.arange(0.0, 2.01, 0.02):
+        q = np.zeros(sk.n_dofs)
+        q[pelvis] = live_euler
+        layer.apply(t, q)
+        w = layer.weight
+        euler.append(q[pelvis].copy())
+        pose.q[:] = q
+        fk.compute(pose)
+        got = quat.from_matrix(pose.world[sk.index["pelvis"], :3, :3])
+        # On the great circle from take to live, at the weight's share of the angle.
+        assert np.isclose(float(quat.angle_between(got, start)), w * total, atol=1e-9)
+        assert np.isclose(float(quat.angle_between(got, end)), (1 - w) * total, atol=1e-9)
+        assert q[sk.dof_index["knee"]] == 0.0  # unarmed: the take
+    assert np.allclose(euler[0], q_take[0, pelvis]) and np.allclose(euler[-1], live_euler)
+    assert np.max(np.abs(np.diff(euler, axis=0))) < np.radians(15)  # continuous angles
+    # Blending the Euler angles per dof leaves that great circle at mid-fade.
+    mid = quat.from_euler((q_take[0, pelvis] + live_euler) / 2, "zxy")
+    assert float(quat.angle_between(mid, quat.slerp(start, end, 0.5))) > np.radians(10)
+
+
+def test_partly_armed_ball_joint_blends_per_dof(tmp_path: Path) -> None:
+    sk = small_skeleton()
+    times = np.arange(0, 4.01, 0.1)
+    take = read_take(
+        write_solved_take(
+            tmp_path / "p.mcap", sk, times, np.ones((len(times), sk.n_dofs)), name="p"
+        )
+    )
+    layer = PassLayer(take, sk, ["pelvis.x"], punch_in=1.0, pre_roll=0.0, crossfade=1.0)
+    assert layer.balls == []
+    q = np.zeros(sk.n_dofs)
+    layer.apply(0.0, q)
+    q[:] = 0.0  # the live pose
+    layer.apply(0.5, q)  # take time 1.5: mid-fade
+    w = layer.weight
+    assert 0 < w < 1 and np.isclose(q[sk.dof_index["pelvis.x"]], 1 - w)
