@@ -140,10 +140,12 @@ class SafetyEnvelope:
         if not self.enabled or dt <= 0:
             return self.position
         speed_cap = lim.max_velocity
-        fresh = target is not None and bool(np.all(np.isfinite(target)))
+        # ndarray methods and ufuncs, not np.all / np.clip / np.where: their Python
+        # wrappers cost more than the arithmetic on a few joints
+        fresh = target is not None and bool(np.isfinite(target).all())
         if fresh:
             assert target is not None
-            self.goal = np.clip(target, lim.lower, lim.upper)
+            self.goal = np.minimum(np.maximum(target, lim.lower), lim.upper)
             self.mode = Mode.TRACK
             self.last_input = now
         elif now - self.last_input > lim.input_timeout_s:
@@ -163,7 +165,8 @@ class SafetyEnvelope:
         pos, vel = self.position, self.velocity
         error = self.goal - pos
         desired = np.sign(error) * np.minimum(speed_cap, stop_speed(np.abs(error), dt, a))
-        desired = np.where(np.abs(error) <= np.abs(desired) * dt, error / dt, desired)
+        # close enough to arrive this step: arrive exactly
+        np.copyto(desired, error / dt, where=np.abs(error) <= np.abs(desired) * dt)
         lo_v = np.maximum(
             vel - a * dt, np.maximum(-lim.max_velocity, -stop_speed(pos - lim.lower, dt, a))
         )
@@ -171,8 +174,8 @@ class SafetyEnvelope:
             vel + a * dt, np.minimum(lim.max_velocity, stop_speed(lim.upper - pos, dt, a))
         )
         hi_v = np.maximum(hi_v, lo_v)  # rounding only: the braking law keeps them ordered
-        new_v = np.clip(desired, lo_v, hi_v)
-        new_pos = np.clip(pos + new_v * dt, lim.lower, lim.upper)
+        new_v = np.minimum(np.maximum(desired, lo_v), hi_v)
+        new_pos = np.minimum(np.maximum(pos + new_v * dt, lim.lower), lim.upper)
         self.velocity = (new_pos - pos) / dt
         self.position = new_pos
         return self.position

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from puppet.outputs.safety import Limits, Mode, SafetyEnvelope, stop_speed
 
@@ -86,43 +85,68 @@ def test_enable_outside_limits_is_clipped_and_reported():
     assert env.position[0] == 1.0
 
 
-@settings(max_examples=80, deadline=None)
+WIDE = 24  # joints per envelope in the input-loss test: one run checks many configurations
+
+
+@st.composite
+def wide_limits(draw: st.DrawFn) -> Limits:
+    """``WIDE`` joints at once, drawn as arrays (the envelope is vectorised per joint).
+
+    Time scales are bounded (range ≤ 1.5, rest speed ≥ 0.5, acceleration ≥ 2) so a
+    run ends within ~5 simulated seconds; nothing in the envelope depends on scale.
+    """
+
+    def arr(lo: float, hi: float) -> np.ndarray:
+        return draw(hnp.arrays(np.float64, WIDE, elements=st.floats(lo, hi)))
+
+    lo = arr(-3.0, 0.0)
+    hi = lo + arr(0.01, 1.5)
+    vmax = arr(0.5, 10.0)
+    amax = arr(2.0, 100.0)
+    rest = lo + (hi - lo) * arr(0.0, 1.0)
+    rest_speed = np.maximum(vmax * arr(0.05, 1.0), 0.5)
+    timeout = draw(st.floats(0.0, 0.3))
+    hold = draw(st.floats(0.05, 1.0))
+    return Limits.build(lo, hi, vmax, amax, rest, rest_speed, timeout, hold)
+
+
+@settings(max_examples=20, deadline=None)
 @given(
-    limits(),
-    st.lists(finite, min_size=N, max_size=N),
-    st.lists(finite, min_size=N, max_size=N),
+    wide_limits(),
+    hnp.arrays(np.float64, WIDE, elements=finite),
+    hnp.arrays(np.float64, WIDE, elements=finite),
     st.floats(0.005, 0.02),
 )
 def test_input_loss_holds_then_ramps_to_rest(lim, present, target, dt):
     env = SafetyEnvelope(lim)
-    env.enable(np.clip(np.array(present), lim.lower, lim.upper), 0.0)
+    env.enable(np.clip(present, lim.lower, lim.upper), 0.0)
     # drive toward a target for a while, then lose the input
     _pos, _, t = run(env, [target] * 40, dt)
     lost_at = t
-    speeds = []
-    modes = []
     horizon = float(
         np.max((lim.upper - lim.lower) / lim.rest_speed + lim.max_velocity / lim.max_acceleration)
     )
     horizon += lim.input_timeout_s + lim.hold_s + 1.0
-    for _ in range(int(horizon / dt) + 10):
+    steps = int(horizon / dt) + 10
+    speeds = np.empty((steps, lim.size))
+    modes = []
+    for k in range(steps):
         t += dt
         env.step(dt, None, t)
-        speeds.append(np.abs(env.velocity).copy())
+        speeds[k] = np.abs(env.velocity)
         modes.append(env.mode)
-        if env.mode is Mode.RETURN and np.allclose(env.position, lim.rest, atol=1e-9):
+        if env.mode is Mode.RETURN and np.max(np.abs(env.position - lim.rest)) <= 1e-9:
             break
-    modes_seen = set(modes)
-    assert Mode.RETURN in modes_seen
+    speeds = speeds[: len(modes)]
+    assert Mode.RETURN in modes
     # before the timeout it keeps tracking; then it holds
     k_hold = next(i for i, m in enumerate(modes) if m is not Mode.TRACK)
-    assert (k_hold + 1) * dt >= lim.input_timeout_s - 2 * dt
+    assert lim.input_timeout_s - 2 * dt <= (k_hold + 1) * dt <= lim.input_timeout_s + 2 * dt
     assert modes[k_hold] is Mode.HOLD
     assert np.allclose(env.position, lim.rest, atol=1e-9), "reached the rest pose"
     # while returning, speed never rises above the rest speed (it only decays from above)
-    ret = [s for s, m in zip(speeds, modes) if m is Mode.RETURN]
-    for prev, cur in itertools.pairwise(ret):
-        assert np.all(cur <= np.maximum(lim.rest_speed, prev) * (1 + 1e-9) + TOL)
+    ret = speeds[np.array([m is Mode.RETURN for m in modes])]
+    assert np.all(ret[1:] <= np.maximum(lim.rest_speed, ret[:-1]) * (1 + 1e-9) + TOL)
     assert t - lost_at <= horizon + 11 * dt
 
 
