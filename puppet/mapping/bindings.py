@@ -16,11 +16,21 @@ import numpy as np
 
 from puppet.config.model import BindingConfig
 from puppet.mapping import stages
-from puppet.mapping.smoothing import Ema, Filter, OneEuro, Slew, Spring
+from puppet.mapping.smoothing import Ema, Filter, FilterBank, OneEuro, Slew, Spring
+
+# Internal order of bindings by smoothing kind: the first-order filters side by
+# side (they share a FilterBank), then the spring, then unfiltered bindings.
+_KIND_RANK = {"one_euro": 0, "ema": 1, "slew": 2, "spring": 3}
 
 
 class Mapping:
-    """All bindings of a config; ``step`` maps a channel frame to target values."""
+    """All bindings of a config; ``step`` maps a channel frame to target values.
+
+    Internally the bindings are grouped by smoothing kind (stable), first-order
+    filters first, so the filters work on contiguous slices and share one
+    :class:`FilterBank`; ``names``, ``out`` and ``values`` are in the bindings'
+    own order.
+    """
 
     def __init__(
         self,
@@ -33,6 +43,13 @@ class Mapping:
         n = len(bindings)
         self.n = n
         self.names = tuple(b.target for b in bindings)
+        order = sorted(range(n), key=lambda i: _KIND_RANK.get(bindings[i].smoothing.kind, 9))
+        self._order = np.array(order, dtype=np.intp)  # internal slot → binding
+        self._inv = np.argsort(self._order).astype(np.intp)  # binding → internal slot
+        self._permuted = order != list(range(n))
+        bindings = [bindings[i] for i in order]
+        rest_values = [rest_values[i] for i in order]
+        rotational = [rotational[i] for i in order]
         src, owner, weight = [], [], []
         for i, b in enumerate(bindings):
             for inp in b.sources:
@@ -47,38 +64,54 @@ class Mapping:
             return np.array([f(b) for b in bindings], dtype=float)
 
         # Factor from the binding's unit to internal units (radians, metres).
-        self.to_internal = np.array(
+        to_internal = np.array(
             [
                 math.pi / 180.0 if rot and b.unit in ("", "deg") else 1.0
                 for b, rot in zip(bindings, rotational)
             ]
         )
+        self.to_internal = to_internal[self._inv]  # applied to ``out``: binding order
         cal = [b.calibrate for b in bindings]
-        self.in_min = np.array([c.in_min if c else -1.0 for c in cal])
-        self.in_max = np.array([c.in_max if c else 1.0 for c in cal])
-        self.center = np.array(
+        calibrated = np.array([c is not None for c in cal], dtype=bool)
+        in_min = np.array([c.in_min if c else -1.0 for c in cal])
+        in_max = np.array([c.in_max if c else 1.0 for c in cal])
+        center = np.array(
             [
                 (c.center if c.center is not None else (c.in_min + c.in_max) / 2) if c else 0.0
                 for c in cal
             ]
         )
         # A descending input range (in_min > in_max) works: normalise by sign.
-        self._flip = np.where(self.in_min > self.in_max, -1.0, 1.0)
-        lo_in = np.minimum(self.in_min, self.in_max)
-        hi_in = np.maximum(self.in_min, self.in_max)
-        self.in_min, self.in_max = lo_in, hi_in
-        self.out_min = np.array([c.out_min if c else -1.0 for c in cal])
-        self.out_max = np.array([c.out_max if c else 1.0 for c in cal])
+        flip = np.where(in_min > in_max, -1.0, 1.0)
+        lo_in, hi_in = np.minimum(in_min, in_max), np.maximum(in_min, in_max)
+        out_min = np.array([c.out_min if c else -1.0 for c in cal])
+        out_max = np.array([c.out_max if c else 1.0 for c in cal])
+        # Only calibrated bindings are normalised and scaled: an uncalibrated one
+        # passes its device's units through (radians from a waldo, degrees from an
+        # IMU), so it gets identity parameters and no ±1 clip.
+        self._center = np.where(calibrated, center, 0.0)
+        self._span_lo = np.where(calibrated, center - lo_in, 1.0)
+        self._span_hi = np.where(calibrated, hi_in - center, 1.0)
+        self._norm_lo = np.where(calibrated, -1.0, -math.inf)
+        self._norm_hi = np.where(calibrated, 1.0, math.inf)
         self.dead = col(lambda b: min(b.deadband, 0.999))
-        self.sign = col(lambda b: -1.0 if b.invert else 1.0) * self._flip
+        self._neg_dead = -self.dead
+        self._dead_scale = 1.0 - self.dead
+        sign = col(lambda b: -1.0 if b.invert else 1.0) * flip
         self.expo_amount = col(
             lambda b: b.curve.amount if b.curve and b.curve.kind == "expo" else 0.0
         )
+        self._expo_keep = 1.0 - self.expo_amount
         self.power_idx = np.array(
             [i for i, b in enumerate(bindings) if b.curve and b.curve.kind == "power"],
             dtype=np.intp,
         )
         self.power_exp = np.array([bindings[i].curve.exponent for i in self.power_idx])  # type: ignore[union-attr]
+        # Deadband and both curves are odd functions, so inverting commutes with
+        # them: the sign is folded into the output scale, ``mid + x·half``
+        # (−1 → out_min, +1 → out_max; for an uncalibrated binding mid 0, half ±1).
+        self._mid = np.where(calibrated, 0.5 * (out_min + out_max), 0.0)
+        self._half = np.where(calibrated, 0.5 * (out_max - out_min), 1.0) * sign
         self.rate_idx = np.array([i for i, b in enumerate(bindings) if b.rate], dtype=np.intp)
         rates = [bindings[i].rate for i in self.rate_idx]
         self.rate_speed = np.array([r.speed for r in rates if r])
@@ -88,11 +121,10 @@ class Mapping:
         self.clamp_lo = col(lambda b: b.clamp[0] if b.clamp else -math.inf)
         self.clamp_hi = col(lambda b: b.clamp[1] if b.clamp else math.inf)
         self.filters: list[Filter] = _build_filters(bindings)
+        self._bank = FilterBank(self.filters)
         self.hold_s = col(lambda b: b.stale.hold_s)
         self.ease_s = col(lambda b: max(b.stale.ease_s, 1e-9))
-        rest_user = np.array(rest_values, dtype=float) / np.where(
-            self.to_internal == 0, 1, self.to_internal
-        )
+        rest_user = np.array(rest_values, dtype=float) / np.where(to_internal == 0, 1, to_internal)
         self.rest = np.array(
             [
                 b.stale.rest if b.stale.rest is not None else rest_user[i]
@@ -101,19 +133,23 @@ class Mapping:
         )
         self.stale_since = np.full(n, math.nan)
         self.held = np.zeros(n)
-        self.out = np.zeros(n)  # last output, user units
-        self.values = np.zeros(n)  # last output, internal units
-        self.stale = np.zeros(n, dtype=bool)
+        self.out = np.zeros(n)  # last output, user units, binding order
+        self.values = np.zeros(n)  # last output, internal units, binding order
+        self.stale = np.zeros(n, dtype=bool)  # internal order
+        self._any_stale = False
+        self._x = np.zeros(n)
+        self._tmp = np.zeros(n)
+        self._mask = np.zeros(n, dtype=bool)
+        self._fresh = np.zeros(len(self.src), dtype=bool)
         # Stages no binding uses are skipped: identity parameters would give the
         # same result, but every numpy call costs a microsecond or more.
         self._single = len(self.src) == n and bool(np.all(self.weight == 1.0))
-        # Only calibrated bindings are normalised and scaled: an uncalibrated one
-        # passes its device's units through (radians from a waldo, degrees from an IMU).
-        self.cal_idx = np.array([i for i, c in enumerate(cal) if c is not None], dtype=np.intp)
-        self._all_calibrated = len(self.cal_idx) == n
+        self._use_normalise = bool(calibrated.any())
+        # Centred ranges (the usual case) need no per-side choice of span.
+        self._symmetric = bool(np.array_equal(self._span_lo, self._span_hi))
         self._use_deadband = bool(np.any(self.dead > 0))
-        self._use_invert = bool(np.any(self.sign < 0))
         self._use_expo = bool(np.any(self.expo_amount > 0))
+        self._use_scale = self._use_normalise or bool(np.any(sign < 0))
         self._use_clamp = bool(
             np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi))
         )
@@ -122,52 +158,71 @@ class Mapping:
         """Map one frame; returns target values in internal units (a reused array)."""
         if self.n == 0:
             return self.values
+        x, tmp = self._x, self._tmp
+        fresh_in = np.take(fresh, self.src, out=self._fresh)
         if self._single:
-            x = channels[self.src]
-            stale = ~fresh[self.src]
+            np.take(channels, self.src, out=x)
+            all_fresh = np.count_nonzero(fresh_in) == self.n
+            stale = None if all_fresh else ~fresh_in
         else:
-            x = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
-            stale = np.bincount(self.owner, weights=~fresh[self.src], minlength=self.n) > 0
-        ci = self.cal_idx
-        if self._all_calibrated:
-            x = stages.normalise(x, self.in_min, self.center, self.in_max)
-        elif len(ci):
-            x[ci] = stages.normalise(x[ci], self.in_min[ci], self.center[ci], self.in_max[ci])
-        if self._use_deadband:
-            x = stages.deadband(x, self.dead)
-        if self._use_invert:
-            x = stages.invert(x, self.sign)
-        if self._use_expo:
-            x = stages.expo(x, self.expo_amount)
+            x[:] = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
+            stale = np.bincount(self.owner, weights=~fresh_in, minlength=self.n) > 0
+            all_fresh = not stale.any()
+        if self._use_normalise:  # stages.normalise, in place
+            np.subtract(x, self._center, out=x)
+            if self._symmetric:
+                np.divide(x, self._span_hi, out=x)
+            else:
+                np.less(x, 0.0, out=self._mask)
+                np.divide(x, np.where(self._mask, self._span_lo, self._span_hi), out=x)
+            np.maximum(x, self._norm_lo, out=x)
+            np.minimum(x, self._norm_hi, out=x)
+        if self._use_deadband:  # stages.deadband: x − clip(x, ±w), rescaled
+            np.maximum(x, self._neg_dead, out=tmp)
+            np.minimum(tmp, self.dead, out=tmp)
+            x -= tmp
+            x /= self._dead_scale
+        if self._use_expo:  # stages.expo: x·((1 − a) + a·x²)
+            np.multiply(x, x, out=tmp)
+            tmp *= self.expo_amount
+            tmp += self._expo_keep
+            x *= tmp
         if len(self.power_idx):
             x[self.power_idx] = stages.power(x[self.power_idx], self.power_exp)
-        if self._all_calibrated:
-            x = stages.scale(x, self.out_min, self.out_max)
-        elif len(ci):
-            x[ci] = stages.scale(x[ci], self.out_min[ci], self.out_max[ci])
+        if self._use_scale:  # invert and stages.scale
+            x *= self._half
+            x += self._mid
         if len(self.rate_idx):
             # A stale stick stops the integrator instead of driving it.
-            drive = np.where(stale[self.rate_idx], 0.0, x[self.rate_idx])
+            drive = x[self.rate_idx]
+            if stale is not None:
+                drive[stale[self.rate_idx]] = 0.0
             stages.rate(self.rate_pos, drive, self.rate_speed, self.rate_lo, self.rate_hi, dt)
             x[self.rate_idx] = self.rate_pos
         if self._use_clamp:
-            x = stages.clamp(x, self.clamp_lo, self.clamp_hi)
-        if stale.any() or self.stale.any():
-            x = self._stale(x, stale, now)
-        for f in self.filters:
-            f.apply(x, dt)
-        self.out[:] = x
-        np.multiply(x, self.to_internal, out=self.values)
+            np.maximum(x, self.clamp_lo, out=x)
+            np.minimum(x, self.clamp_hi, out=x)
+        if not all_fresh or self._any_stale:
+            self._stale(x, np.zeros(self.n, dtype=bool) if stale is None else stale, now)
+        self._bank.apply(x, dt)
+        if self._permuted:
+            np.take(x, self._inv, out=self.out)
+        else:
+            np.copyto(self.out, x)
+        np.multiply(self.out, self.to_internal, out=self.values)
         return self.values
 
-    def _stale(self, x: np.ndarray, stale: np.ndarray, now: float) -> np.ndarray:
+    def _stale(self, x: np.ndarray, stale: np.ndarray, now: float) -> None:
+        """Hold, then ease to rest, the bindings whose inputs are stale (``x`` in place)."""
         went_stale = stale & ~self.stale
-        self.stale_since[went_stale] = now
-        self.held[went_stale] = self.out[went_stale]
+        if went_stale.any():
+            self.stale_since[went_stale] = now
+            self.held[went_stale] = self.out[self._order][went_stale]
         self.stale_since[~stale] = math.nan
-        self.stale = stale
-        if not stale.any():
-            return x
+        self.stale = stale.copy()
+        self._any_stale = bool(stale.any())
+        if not self._any_stale:
+            return
         age = now - self.stale_since[stale]
         u = stages.smoothstep((age - self.hold_s[stale]) / self.ease_s[stale])
         held = self.held[stale]
@@ -176,7 +231,6 @@ class Mapping:
             # Keep integrators where the eased value is, so recovery is continuous.
             r_stale = stale[self.rate_idx]
             self.rate_pos[r_stale] = x[self.rate_idx][r_stale]
-        return x
 
 
 def _build_filters(bindings: Sequence[BindingConfig]) -> list[Filter]:

@@ -121,3 +121,72 @@ def test_skeleton_is_immutable() -> None:
 def test_chain() -> None:
     sk = arm()
     assert [sk.names[i] for i in sk.chain("shoulder", "hand")] == ["shoulder", "elbow", "hand"]
+
+
+def _naive_world(sk: Skeleton, q: np.ndarray) -> np.ndarray:
+    """World matrices joint by joint, straight from the skeleton's definition."""
+    world = np.zeros((sk.n_joints, 4, 4))
+    for j in range(sk.n_joints):
+        local = np.eye(4)
+        local[:3, 3] = sk.offsets[j]
+        for d in range(sk.dof_slices[j].start, sk.dof_slices[j].stop):
+            axis, v = sk.dof_axis[d], q[d]
+            if sk.dof_kind[d] == 1:  # translation
+                local[:3, 3] += axis * v
+            else:
+                x, y, z = axis
+                k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+                local[:3, :3] = local[:3, :3] @ (
+                    np.eye(3) + math.sin(v) * k + (1 - math.cos(v)) * k @ k
+                )
+        p = sk.parents[j]
+        world[j] = local if p < 0 else world[p] @ local
+    return world
+
+
+kinds = st.sampled_from([JointKind.HINGE, JointKind.BALL, JointKind.PRISMATIC, JointKind.FIXED])
+
+
+@st.composite
+def random_trees(draw: st.DrawFn) -> Skeleton:
+    """Trees of any shape (deep chains and bushes), every joint kind, odd axes."""
+    n = draw(st.integers(1, 24))
+    coord = st.floats(-1, 1)
+    joints = [JointSpec("j0", None, kind=draw(st.sampled_from([JointKind.FREE, JointKind.BALL])))]
+    for i in range(1, n):
+        parent = draw(st.integers(max(0, i - 4), i - 1))
+        axis = (draw(coord), draw(coord), draw(st.floats(0.1, 1)))
+        offset = (draw(coord), draw(coord), draw(coord))
+        order = draw(st.sampled_from(["xyz", "zxy", "yzx", "zyx"]))
+        joints.append(JointSpec(f"j{i}", f"j{parent}", offset, draw(kinds), axis, order))
+    return Skeleton(joints)
+
+
+@given(random_trees(), st.integers(0, 2**32 - 1))
+@settings(max_examples=60, deadline=None)
+def test_fk_matches_joint_by_joint_composition(sk: Skeleton, seed: int) -> None:
+    # FK composes by pointer jumping; this checks it against the plain recursion.
+    q = np.random.default_rng(seed).uniform(-3, 3, sk.n_dofs)
+    fk, pose = ForwardKinematics(sk), Pose(sk)
+    pose.q[:] = q
+    fk.compute(pose)
+    expected = _naive_world(sk, q)
+    assert np.allclose(pose.world, expected, atol=1e-9)
+    local = np.tile(np.eye(4), (sk.n_joints, 1, 1))
+    fk.local(q, local)
+    assert np.allclose(pose.local, local, atol=1e-12)
+    # a second pose through the same instance: no state leaks between calls
+    pose.q[:] = 0.5 * q
+    fk.compute(pose)
+    assert np.allclose(pose.world, _naive_world(sk, 0.5 * q), atol=1e-9)
+
+
+def test_jump_tables_reach_every_ancestor() -> None:
+    from puppet.rig.fk import jump_tables
+
+    parents = np.array([-1, 0, 1, 2, 3, 4, 5, 6, 7, 0])  # a 9-deep chain and a leaf
+    tables = jump_tables(parents)
+    assert len(tables) == 4  # ⌈log2(9 + 1)⌉ rounds
+    assert list(tables[0]) == [10, 0, 1, 2, 3, 4, 5, 6, 7, 0]
+    assert list(tables[1]) == [10, 10, 0, 1, 2, 3, 4, 5, 6, 10]
+    assert jump_tables(np.array([-1, -1])) == []

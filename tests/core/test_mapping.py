@@ -217,3 +217,119 @@ def test_uncalibrated_binding_passes_device_units_beside_a_calibrated_one() -> N
     m = Mapping(bindings, {"a": 0, "b": 1}.__getitem__, [0.0, 0.0], [True, True])
     m.step(np.array([1023.0, -7.5]), np.array([True, True]), 0.0, 0.01)
     assert m.out[0] == 45.0 and m.out[1] == -7.5
+
+
+# -- the fused Mapping.step against the stage functions composed in order ------
+
+from puppet.config.model import CurveConfig  # noqa: E402
+
+curves = st.sampled_from(
+    [None, CurveConfig("expo", amount=0.4), CurveConfig("power", exponent=2.0)]
+)
+kinds = st.sampled_from(["none", "one_euro", "ema", "slew", "spring"])
+
+
+@st.composite
+def binding_sets(draw: st.DrawFn) -> list[BindingConfig]:
+    out = []
+    for i in range(draw(st.integers(1, 12))):
+        cal = None
+        if draw(st.booleans()):
+            lo, hi = draw(st.floats(-100, 0)), draw(st.floats(0.5, 100))
+            if draw(st.booleans()):
+                lo, hi = hi, lo  # a descending input range
+            centre = draw(st.one_of(st.none(), st.floats(0.2, 0.8)))
+            c = None if centre is None else min(lo, hi) + centre * abs(hi - lo)
+            cal = CalibrateConfig(lo, hi, c, draw(st.floats(-90, 0)), draw(st.floats(1, 90)))
+        out.append(
+            BindingConfig(
+                target=f"t{i}",
+                channel=f"c{i}",
+                calibrate=cal,
+                deadband=draw(st.sampled_from([0.0, 0.1])),
+                invert=draw(st.booleans()),
+                curve=draw(curves),
+                clamp=draw(st.sampled_from([None, (-20.0, 30.0)])),
+                smoothing=SmoothingConfig(kind=draw(kinds), max_rate=40.0),
+            )
+        )
+    return out
+
+
+def _reference(b: BindingConfig, x: float) -> float:
+    """One binding's stateless stages, by the book (``stages`` in their fixed order)."""
+    v = np.array([x])
+    if b.calibrate:
+        c = b.calibrate
+        lo, hi = min(c.in_min, c.in_max), max(c.in_min, c.in_max)
+        centre = c.center if c.center is not None else (c.in_min + c.in_max) / 2
+        v = stages.normalise(v, np.array([lo]), np.array([centre]), np.array([hi]))
+        if c.in_min > c.in_max:
+            v = -v
+    v = stages.deadband(v, np.array([min(b.deadband, 0.999)]))
+    if b.invert:
+        v = stages.invert(v, np.array([-1.0]))
+    if b.curve and b.curve.kind == "expo":
+        v = stages.expo(v, np.array([b.curve.amount]))
+    elif b.curve:
+        v = stages.power(v, np.array([b.curve.exponent]))
+    if b.calibrate:
+        v = stages.scale(v, np.array([b.calibrate.out_min]), np.array([b.calibrate.out_max]))
+    if b.clamp:
+        v = stages.clamp(v, np.array([b.clamp[0]]), np.array([b.clamp[1]]))
+    return float(v[0])
+
+
+@given(binding_sets(), st.lists(st.floats(-150, 150), min_size=12, max_size=12))
+@settings(max_examples=80, deadline=None)
+def test_mapping_matches_the_stages_in_order(bindings: list[BindingConfig], xs: list[float]):  # type: ignore[no-untyped-def]
+    n = len(bindings)
+    m = Mapping(bindings, lambda c: int(c[1:]), [0.0] * n, [True] * n)
+    frame = np.array(xs[:n])
+    # first tick primes the filters: every output is its stateless value
+    out = m.step(frame, np.ones(n, dtype=bool), 0.0, 0.01)
+    expected = np.array([_reference(b, x) for b, x in zip(bindings, frame)])
+    assert np.allclose(m.out, expected, rtol=1e-12, atol=1e-12)
+    assert np.allclose(out, np.radians(expected), rtol=1e-12, atol=1e-12)
+
+
+@given(binding_sets(), st.lists(st.floats(-1, 1), min_size=12, max_size=12))
+@settings(max_examples=40, deadline=None)
+def test_bindings_do_not_depend_on_their_neighbours(bindings: list[BindingConfig], xs: list[float]):  # type: ignore[no-untyped-def]
+    # Internally bindings are regrouped by filter kind and filters share state
+    # arrays: each binding must still behave exactly as if it were alone.
+    n = len(bindings)
+    together = Mapping(bindings, lambda c: int(c[1:]), [0.0] * n, [True] * n)
+    alone = [Mapping([b], lambda c: 0, [0.0], [True]) for b in bindings]
+    fresh = np.ones(n, dtype=bool)
+    for k in range(30):
+        frame = np.array(xs[:n]) * math.cos(0.3 * k)
+        fresh[:] = k < 20 or np.arange(n) % 2 == 0  # some go stale near the end
+        got = together.step(frame, fresh, 0.01 * k, 0.01).copy()
+        for i, m in enumerate(alone):
+            single = m.step(frame[i : i + 1], fresh[i : i + 1], 0.01 * k, 0.01)
+            assert math.isclose(got[i], single[0], rel_tol=1e-12, abs_tol=1e-12), (k, i)
+
+
+def test_filter_bank_equals_standalone_filters() -> None:
+    from puppet.mapping.smoothing import FilterBank
+
+    def make() -> list:  # type: ignore[type-arg]
+        return [
+            OneEuro(np.arange(0, 3), np.full(3, 1.0), np.full(3, 0.5), np.full(3, 1.0)),
+            Ema(np.arange(3, 5), np.full(2, 0.3)),
+            Slew(np.arange(5, 8), np.full(3, 20.0)),
+            Spring(np.arange(8, 9), np.full(1, 4.0)),
+        ]
+
+    banked, alone = make(), make()
+    bank = FilterBank(banked)
+    assert len(bank.shared) == 3 and bank.others == [banked[3]]
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = rng.normal(size=9)
+        a, b = x.copy(), x.copy()
+        bank.apply(a, 0.004)
+        for f in alone:
+            f.apply(b, 0.004)
+        assert np.array_equal(a, b)
