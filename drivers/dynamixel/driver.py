@@ -16,6 +16,7 @@ Channels: ``<name>/<id>/position`` (rad), ``/velocity`` (rad/s), ``/current`` (A
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import struct
@@ -37,6 +38,32 @@ log = logging.getLogger("puppet.dynamixel")
 
 FIELDS = ("position", "velocity", "current")
 MAX_RETURN_DELAY_S = 508e-6  # Return Delay Time 254 × 2 µs: the longest a servo may wait
+
+# Sample is a frozen dataclass, whose __init__ sets each field through
+# object.__setattr__: at 10-30 samples a cycle that is the driver's largest cost.
+# Its slots are set directly here instead (same object; checked against the fields).
+assert [f.name for f in dataclasses.fields(Sample)] == [
+    "channel",
+    "value",
+    "device_time",
+    "receive_time",
+], "Sample changed: update _sample"
+_new = object.__new__
+_slot: dict[str, Any] = dict(vars(Sample))  # the slots' member descriptors
+_set_channel = _slot["channel"].__set__
+_set_value = _slot["value"].__set__
+_set_device_time = _slot["device_time"].__set__
+_set_receive_time = _slot["receive_time"].__set__
+
+
+def _sample(channel: str, value: float, receive_time: float) -> Sample:
+    """``Sample(channel, value, None, receive_time)``, about twice as fast."""
+    s = _new(Sample)
+    _set_channel(s, channel)
+    _set_value(s, value)
+    _set_device_time(s, None)
+    _set_receive_time(s, receive_time)
+    return s
 
 
 def parse_ids(spec: str | tuple[int, ...] | list[int]) -> list[int]:
@@ -132,6 +159,9 @@ class ServoState:
     last_value: float = math.nan
     decode: Any = None
     ids: list[str] = field(default_factory=list)
+    unpack: Any = None  # the block's Struct.unpack_from
+    position_index: int = 0  # where Present Position is in its output
+    extra: tuple[tuple[str, int, float], ...] = ()  # (channel, index, scale): velocity, current
 
 
 def _decoder(model: Model, fields: tuple[str, ...]) -> tuple[int, int, struct.Struct, list[int]]:
@@ -175,6 +205,8 @@ class DynamixelDriver(DriverBase):
         self._chain: list[tuple[int, int]] = []  # (id, data length) of a Sync/Bulk Read
         self._probe_due = math.inf
         self._want_hw_status: set[int] = set()
+        self._faulted: set[int] = set()  # servos with st.fault set
+        self._fast_timeout = 0.0
         self._dirty = False
 
     # -- channels ------------------------------------------------------------------
@@ -245,6 +277,7 @@ class DynamixelDriver(DriverBase):
                 f"{self.name}: no servo of {self.ids} answers on {link.handler.getPortName()}"
             )
         self.servos = {}
+        self._faulted = set()
         now = self.clock.now()
         for i in self.ids:
             model = found.get(i) or next(iter(found.values()))
@@ -263,6 +296,13 @@ class DynamixelDriver(DriverBase):
             )
             st.decode = _decoder(model, self.fields)
             st.ids = [self.channel_id(f"{i}/{f}") for f in self.fields]
+            order = st.decode[3]
+            st.unpack = st.decode[2].unpack_from
+            st.position_index = order[0]
+            scales = {"velocity": st.velocity_scale, "current": st.current_scale}
+            st.extra = tuple(
+                (st.ids[k], order[k], scales[self.fields[k]]) for k in range(1, len(self.fields))
+            )
             self.servos[i] = st
         for i in found:
             if o.mode == "waldo":
@@ -314,6 +354,9 @@ class DynamixelDriver(DriverBase):
         if self.method == "fast_sync":
             self._fast = FastSyncReply(group, length)
             self._request = p.sync_read(start, length, group, fast=True)
+            self._fast_timeout = self._link().timeout_for(
+                len(self._request), self._fast.size, MAX_RETURN_DELAY_S
+            )
         elif self.method == "sync":
             self._chain = [(i, length) for i in group]
             self._request = p.sync_read(start, length, group)
@@ -385,23 +428,26 @@ class DynamixelDriver(DriverBase):
         if reply is None:
             reply = self._fast
             assert reply is not None
-            self._send()
+            link.send(self._request)
         self._inflight = None
-        buf = link.recv(
-            reply.size, link.timeout_for(len(self._request), reply.size, MAX_RETURN_DELAY_S)
-        )
+        if reply is self._fast:
+            timeout = self._fast_timeout
+        else:
+            timeout = link.timeout_for(len(self._request), reply.size, MAX_RETURN_DELAY_S)
+        buf = link.recv(reply.size, timeout)
         now = self.clock.now()
         good, bad = reply.parse(buf)
-        alert = any(err for _, err, _ in good)
-        if (
-            bad is None
-            and not alert
-            and self.options.pipeline
-            and now < self._probe_due
-            and reply is self._fast
-        ):
-            self._send()  # next request on the wire while this reply is decoded
+        clean = bad is None and not reply.error_bits
+        if clean and self.options.pipeline and now < self._probe_due and reply is self._fast:
+            link.send(self._request)  # next request on the wire while this reply is decoded
             self._inflight = reply
+        if clean and not self._faulted:
+            # every servo answered without error: nothing to clear, nothing to retry
+            servos = self.servos
+            accept = self._accept
+            for dxl_id, _err, off in good:
+                accept(servos[dxl_id], buf, off, now, out)
+            return
         seen = set()
         for dxl_id, err, off in good:
             st = self.servos[dxl_id]
@@ -477,21 +523,17 @@ class DynamixelDriver(DriverBase):
         return True
 
     def _accept(self, st: ServoState, buf: bytes, off: int, now: float, out: list[Sample]) -> None:
-        _, _, layout, order = st.decode
-        raw = layout.unpack_from(buf, off)
+        raw = st.unpack(buf, off)
         st.reads += 1
         st.misses = 0
         if st.stale:
             st.stale = False
             self._rebuild_later()
-        pos = (raw[order[0]] - st.zero) * st.scale
+        pos = (raw[st.position_index] - st.zero) * st.scale
         st.last_value = pos
-        ids = st.ids
-        out.append(Sample(ids[0], pos, None, now))
-        for k in range(1, len(order)):
-            f = self.fields[k]
-            v = raw[order[k]] * (st.velocity_scale if f == "velocity" else st.current_scale)
-            out.append(Sample(ids[k], v, None, now))
+        out.append(_sample(st.ids[0], pos, now))
+        for channel, index, scale in st.extra:
+            out.append(_sample(channel, raw[index] * scale, now))
 
     def _miss(self, st: ServoState) -> None:
         st.errors += 1
@@ -512,6 +554,7 @@ class DynamixelDriver(DriverBase):
         """Handle a status error byte; True when the data can still be used."""
         if err & p.ALERT and not st.fault:
             st.fault = "hardware alert"
+            self._faulted.add(st.id)
             self._want_hw_status.add(st.id)
             self._probe_due = min(self._probe_due, self.clock.now())
         code = err & 0x7F
@@ -524,6 +567,7 @@ class DynamixelDriver(DriverBase):
     def _clear_fault(self, st: ServoState) -> None:
         log.info("%s: servo %d: alert cleared", self.name, st.id)
         st.fault = ""
+        self._faulted.discard(st.id)
 
     def _rebuild_later(self) -> None:
         self._probe_due = min(self._probe_due, self.clock.now())

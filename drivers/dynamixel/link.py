@@ -50,13 +50,30 @@ class Link:
 
     # -- raw I/O ------------------------------------------------------------------
     def send(self, data: bytes) -> None:
+        """Write a whole packet.
+
+        Straight on the file descriptor when the kernel takes it at once (it
+        always does for a packet on an idle port): pyserial's ``write`` adds a
+        ``select`` for writability after every write. Anything else goes through
+        the handler, which waits and retries.
+        """
+        try:
+            n = os.write(self._fd, data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
+            raise LinkError(f"write failed: {exc}") from exc
+        if n != len(data):
+            self._send_rest(data[n:])
+        self.tx_count += 1
+
+    def _send_rest(self, data: bytes) -> None:
         try:
             n = self.handler.writePort(data)
         except Exception as exc:  # SerialException / OSError
             raise LinkError(f"write failed: {exc}") from exc
         if n != len(data):
             raise LinkError(f"short write ({n} of {len(data)} bytes)")
-        self.tx_count += 1
 
     def recv(self, n: int, timeout: float) -> bytes:
         """Up to ``n`` bytes, blocking at most ``timeout`` (no busy-wait).
@@ -186,7 +203,13 @@ class FastSyncReply:
         self.head = (
             p.HEADER + struct.pack("<BH", p.BROADCAST_ID, self.size - 7) + bytes((p.STATUS,))
         )
+        self.error_bits = 0  # the error bytes of the last parse, OR-ed
+        self._crc_head = p.crc16(self.head)
         self._words = length % 2 == 0  # every boundary on an even offset: CRC two bytes a step
+        self._per = (length + 2) // 2  # words of ERR ID DATA per servo
+        # (id, first word) per segment: the header is 4 words, each segment per + 1 (its CRC)
+        self._segments = [(dxl_id, 4 + k * (self._per + 1)) for k, dxl_id in enumerate(ids)]
+        self._full = struct.Struct(f">{self.size // 2}H") if self._words else None
 
     def parse(self, buf: bytes) -> tuple[list[tuple[int, int, int]], int | None]:
         """Segments that validate, as ``[(id, error, data offset)]``, and the first bad index.
@@ -194,46 +217,63 @@ class FastSyncReply:
         Each segment's CRC covers everything before it, so the prefix of a reply
         cut short (a silent servo) or spoiled part-way is still trusted up to
         the first bad segment. A LEN other than the one asked for (a CRC-valid
-        packet of the wrong length) makes the whole reply untrusted.
+        packet of the wrong length) makes the whole reply untrusted. The error
+        bytes of the segments returned are OR-ed into ``error_bits``.
         """
         good: list[tuple[int, int, int]] = []
+        self.error_bits = 0
         if buf[:8] != self.head:
             return good, 0
         n = len(buf)
+        errors = 0
         if self._words:
             t16 = p.crc_table16()
-            words = struct.unpack_from(f">{n // 2}H", buf)
-            crc = 0
-            for w in words[:4]:
-                crc = t16[crc ^ w]
-            per = (self.length + 2) // 2
-            idx = 4
-            for k, dxl_id in enumerate(self.ids):
-                if idx + per + 1 > len(words):
+            full = self._full
+            if n == self.size and full is not None:
+                words = full.unpack(buf)
+            else:
+                words = struct.unpack_from(f">{n // 2}H", buf)
+            nw = len(words)
+            crc = self._crc_head
+            per = self._per
+            for k, (dxl_id, idx) in enumerate(self._segments):
+                end = idx + per
+                if end >= nw:
+                    self.error_bits = errors
                     return good, k
-                for w in words[idx : idx + per]:
-                    crc = t16[crc ^ w]
-                sent = words[idx + per]
+                if per == 3:  # position only (4 data bytes): the common case, unrolled
+                    crc = t16[t16[t16[crc ^ words[idx]] ^ words[idx + 1]] ^ words[idx + 2]]
+                else:
+                    for w in words[idx:end]:
+                        crc = t16[crc ^ w]
+                sent = words[end]
                 off = 2 * idx
                 if buf[off + 1] != dxl_id or (((crc & 0xFF) << 8) | (crc >> 8)) != sent:
+                    self.error_bits = errors
                     return good, k
                 crc = t16[crc ^ sent]
-                good.append((dxl_id, buf[off], off + 2))
-                idx += per + 1
+                err = buf[off]
+                errors |= err
+                good.append((dxl_id, err, off + 2))
         else:
-            crc = p.crc16(buf[:8])
+            crc = self._crc_head
             step = self.length + 4
             pos = 8
             for k, dxl_id in enumerate(self.ids):
                 end = pos + step
                 if end > n:
+                    self.error_bits = errors
                     return good, k
                 crc = p.crc16(buf[pos : end - 2], crc)
                 if buf[pos + 1] != dxl_id or crc != (buf[end - 2] | (buf[end - 1] << 8)):
+                    self.error_bits = errors
                     return good, k
                 crc = p.crc16(buf[end - 2 : end], crc)
-                good.append((dxl_id, buf[pos], pos + 2))
+                err = buf[pos]
+                errors |= err
+                good.append((dxl_id, err, pos + 2))
                 pos = end
         if n != self.size:
             return [], 0
+        self.error_bits = errors
         return good, None

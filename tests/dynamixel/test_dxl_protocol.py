@@ -72,3 +72,14 @@ def test_fast_reply_corruption_never_yields_a_wrong_value(iv, data) -> None:
     good, _ = FastSyncReply(tuple(ids), 4).parse(bytes(buf))
     for dxl_id, _, off in good:
         assert struct.unpack_from("<i", buf, off)[0] == values[ids.index(dxl_id)]
+
+
+def test_fast_sample_builder_makes_the_same_sample() -> None:
+    from drivers.dynamixel.driver import _sample
+    from puppet.types import Sample
+
+    built = _sample("waldo/1/position", 0.25, 12.5)
+    assert built == Sample("waldo/1/position", 0.25, None, 12.5)
+    assert type(built) is Sample and hash(built) == hash(
+        Sample("waldo/1/position", 0.25, None, 12.5)
+    )
