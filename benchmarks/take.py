@@ -11,7 +11,10 @@ Keys (``puppet bench take --json``):
   core = 1.0), synthetic producer included.
 * ``reduce_ratio_30hz`` / ``reduce_max_err_deg_30hz`` / ``reduce_rms_err_deg_30hz``
   — samples : keys on the 30 Hz motion-capture clips of ../shared/data/bvh at
-  0.1° (positions 1 mm). Target ≥ 10:1 at ≤ 0.1°.
+  0.1° (positions 1 mm), the error being each joint's rotation angle (the
+  quaternion distance of a ball joint's orientation). Target ≥ 10:1 at ≤ 0.1°.
+* ``reduce_ratio_30hz_dof_bound`` — the same clips, same run, bounding each
+  Euler dof on its own instead (a weaker bound: three dofs' errors add up).
 * ``reduce_samples_per_s`` — reduction throughput on those clips.
 """
 
@@ -100,7 +103,7 @@ def bench_reduce(quick: bool = False) -> dict[str, float | int]:
         return {}
     if quick:
         clips = clips[:1]  # the smallest clip: a smoke-test figure, not the headline
-    keys = samples = 0
+    keys = samples = dof_keys = 0
     worst = 0.0
     sq = 0.0
     rot_samples = 0
@@ -111,16 +114,18 @@ def bench_reduce(quick: bool = False) -> dict[str, float | int]:
             t0 = time.perf_counter()
             red = reduce_take(take, 0.1, 0.001)
             elapsed += time.perf_counter() - t0
+            dof_keys += reduce_take(take, 0.1, 0.001, error="dof").n_keys
             keys += red.n_keys
             samples += red.samples
-            worst = max(worst, red.rotations.max_error)
-            sq += red.rotations.rms_error**2 * red.rotations.samples
-            rot_samples += red.rotations.samples
+            worst = max(worst, red.max_err_deg)  # per joint: its rotation angle
+            sq += red.rms_err_deg**2 * red.err_samples
+            rot_samples += red.err_samples
     return {
         "reduce_ratio_30hz": samples / keys,
         "reduce_max_err_deg_30hz": worst,
         "reduce_rms_err_deg_30hz": float(np.sqrt(sq / max(rot_samples, 1))),
         "reduce_samples_per_s": samples / elapsed,
+        "reduce_ratio_30hz_dof_bound": samples / dof_keys,
     }
 
 

@@ -39,8 +39,13 @@ class Keys:
         return len(self.times)
 
 
-def _fit(t: Array, y: Array, a: int, b: int, p0: float) -> tuple[float, float, float, float]:
-    """Fit the segment a..b starting at value ``p0``: (m_a, p_b, m_b, max error).
+def _fit(
+    t: Array, y: Array, a: int, b: int, p0: float, tol: Array
+) -> tuple[float, float, float, float]:
+    """Fit the segment a..b starting at value ``p0``: (m_a, p_b, m_b, worst excess).
+
+    The excess is the largest ``|error| - tol`` over the segment's samples: the
+    fit is within the (per-sample) tolerance when it is ≤ 0.
 
     The end value ``p_b`` is free (least squares together with both tangents),
     so noisy samples do not pin every key to a noisy value; its error, like
@@ -49,7 +54,7 @@ def _fit(t: Array, y: Array, a: int, b: int, p0: float) -> tuple[float, float, f
     h = t[b] - t[a]
     if b - a < 2:
         slope = (y[b] - p0) / h
-        return slope, float(y[b]), slope, abs(float(y[a]) - p0)
+        return slope, float(y[b]), slope, abs(float(y[a]) - p0) - float(tol[a])
     u = (t[a : b + 1] - t[a]) / h
     u2, u3 = u * u, u * u * u
     h00 = 2 * u3 - 3 * u2 + 1
@@ -60,24 +65,29 @@ def _fit(t: Array, y: Array, a: int, b: int, p0: float) -> tuple[float, float, f
         sol = np.linalg.solve(gram, basis.T @ r)
     except np.linalg.LinAlgError:
         sol, *_ = np.linalg.lstsq(basis, r, rcond=None)
-    err = float(np.max(np.abs(r - basis @ sol)))
+    err = float(np.max(np.abs(r - basis @ sol) - tol[a : b + 1]))
     return float(sol[0]), float(sol[1]), float(sol[2]), err
 
 
-def reduce_channel(times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float) -> Keys:
+def reduce_channel(
+    times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float | npt.ArrayLike
+) -> Keys:
     """Keys whose Hermite curve is within ``tolerance`` of every sample.
 
-    A channel that stays within the tolerance of one value gets one key.
+    ``tolerance`` is one bound or one per sample (tighter where a joint's
+    combined error needs it). A channel that stays within the tolerance of
+    one value gets one key.
     """
     t = np.asarray(times, dtype=float)
     y = np.asarray(values, dtype=float)
     n = len(t)
     if n == 0:
         raise ValueError("no samples")
-    if tolerance < 0:
+    tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (n,))
+    if np.any(tol < 0):
         raise ValueError("tolerance must be ≥ 0")
     mid = (float(y.max()) + float(y.min())) / 2
-    if n == 1 or float(np.max(np.abs(y - mid))) <= tolerance:
+    if n == 1 or bool(np.all(np.abs(y - mid) <= tol)):
         z = np.zeros(1)
         return Keys(t[:1].copy(), np.array([mid]), z, z.copy())
     key_t = [0]
@@ -88,14 +98,14 @@ def reduce_channel(times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float
     while a < n - 1:
         p0 = key_v[-1]
         best = a + 1
-        best_fit = _fit(t, y, a, best, p0)
+        best_fit = _fit(t, y, a, best, p0, tol)
         # Exponential search for a failing length, then bisect back.
         step = 2
         lo, hi = best, None
         while True:
             b = min(a + step, n - 1)
-            fit = _fit(t, y, a, b, p0)
-            if fit[3] <= tolerance:
+            fit = _fit(t, y, a, b, p0, tol)
+            if fit[3] <= 0.0:
                 lo, best, best_fit = b, b, fit
                 if b == n - 1:
                     break
@@ -106,8 +116,8 @@ def reduce_channel(times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float
         if hi is not None:
             while hi - lo > 1:
                 m = (lo + hi) // 2
-                fit = _fit(t, y, a, m, p0)
-                if fit[3] <= tolerance:
+                fit = _fit(t, y, a, m, p0, tol)
+                if fit[3] <= 0.0:
                     lo, best, best_fit = m, m, fit
                 else:
                     hi = m

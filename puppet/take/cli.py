@@ -38,6 +38,12 @@ def register(subparsers: Any) -> None:
     red.add_argument("take", type=Path)
     red.add_argument("--tolerance-deg", type=float, required=True)
     red.add_argument("--tolerance-m", type=float, default=0.001, help="for translations")
+    red.add_argument(
+        "--error",
+        choices=("angle", "dof"),
+        default="angle",
+        help="bound each joint's rotation angle (default) or each Euler dof",
+    )
     red.add_argument("--out", type=Path, help=".json keys or .mcap take resampled from the keys")
     red.add_argument("--json", action="store_true", help="print the summary as JSON")
     red.set_defaults(func=_guard(cmd_reduce))
@@ -141,7 +147,7 @@ def cmd_reduce(args: argparse.Namespace) -> int:
     from puppet.take.reader import read_take
 
     take = read_take(args.take)
-    red = reduce_take(take, args.tolerance_deg, args.tolerance_m)
+    red = reduce_take(take, args.tolerance_deg, args.tolerance_m, args.error)
     if args.out is not None:
         if args.out.suffix == ".json":
             write_keys(red, args.out)
@@ -149,7 +155,13 @@ def cmd_reduce(args: argparse.Namespace) -> int:
             from puppet.take.convert import write_solved_take
 
             q = np.column_stack([red.values_rad(d, take.times) for d in take.dofs])
-            extra = {"reduced": {**red.summary(), "tolerance_deg": args.tolerance_deg}}
+            extra = {
+                "reduced": {
+                    **red.summary(),
+                    "tolerance_deg": args.tolerance_deg,
+                    "error": args.error,
+                }
+            }
             write_solved_take(
                 args.out,
                 take.skeleton(),

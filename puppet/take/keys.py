@@ -1,4 +1,14 @@
-"""Bake a take's solved joints into reduced keys, and write them out."""
+"""Bake a take's solved joints into reduced keys, and write them out.
+
+Rotations are bounded by the joint's rotation angle: a ball (or free) joint's
+error at a frame is the angle between its recorded orientation and the one
+its three reduced Euler curves give (quaternion distance), a hinge's is its
+angle error. Each Euler dof is first fitted within the tolerance; a joint
+whose combined error exceeds it gets its dofs refitted tighter, down to a
+third of the tolerance, where the bound holds by the triangle inequality
+(the rotation metric is bi-invariant, so three per-axis errors add at most).
+Every bound is checked on every frame, never assumed.
+"""
 
 from __future__ import annotations
 
@@ -9,19 +19,26 @@ from typing import Any
 
 import numpy as np
 
-from puppet.anim.reduce import Keys, Reduction, reduce_channels
+from puppet.anim.quat import angle_between, from_euler
+from puppet.anim.reduce import Keys, Reduction, reduce_channel, reduce_channels
 from puppet.errors import TakeError
-from puppet.rig.skeleton import DofKind
+from puppet.rig.skeleton import DofKind, JointKind, Skeleton
 from puppet.take.reader import Take
+
+TIGHTEN_ROUNDS = 8  # refits before a joint falls back to a third of the tolerance
 
 
 @dataclass(frozen=True)
 class TakeReduction:
     """Rotation dofs reduced in degrees, translation dofs in metres."""
 
-    rotations: Reduction
+    rotations: Reduction  # errors per Euler dof
     translations: Reduction
     rotation_dofs: tuple[str, ...]
+    max_err_deg: float  # per joint: rotation angle (ball) or angle (hinge), every frame
+    rms_err_deg: float
+    joint_err_deg: dict[str, float]  # worst angle error per rotating joint
+    err_samples: int  # joint-frames behind rms_err_deg
 
     @property
     def keys(self) -> dict[str, Keys]:
@@ -41,8 +58,8 @@ class TakeReduction:
             "keys": self.n_keys,
             "samples": self.samples,
             "ratio": self.samples / max(self.n_keys, 1),
-            "max_err_deg": self.rotations.max_error,
-            "rms_err_deg": self.rotations.rms_error,
+            "max_err_deg": self.max_err_deg,
+            "rms_err_deg": self.rms_err_deg,
         }
 
     def values_rad(self, name: str, times: np.ndarray) -> np.ndarray:
@@ -51,7 +68,38 @@ class TakeReduction:
         return np.radians(v) if name in self.rotation_dofs else v
 
 
-def reduce_take(take: Take, tolerance_deg: float, tolerance_m: float = 0.001) -> TakeReduction:
+def rotation_groups(skeleton: Skeleton, dofs: list[str]) -> list[tuple[str, str, list[str]]]:
+    """(joint, order, rotation dofs in order) for every joint whose rotation dofs are all in ``dofs``.
+
+    ``order`` is the ball/free joint's Euler order, ``""`` for a hinge.
+    """
+    present = set(dofs)
+    groups = []
+    for spec in skeleton.joints:
+        rot = [d for d, kind, _ in spec.dofs() if kind is DofKind.ROTATION]
+        if not rot or not all(d in present for d in rot):
+            continue
+        order = spec.order if spec.kind in (JointKind.BALL, JointKind.FREE) else ""
+        groups.append((spec.name, order, rot))
+    return groups
+
+
+def joint_angle_error(order: str, recorded_deg: np.ndarray, reduced_deg: np.ndarray) -> np.ndarray:
+    """Per frame, degrees: the rotation between recorded and reduced Euler angles ``(n, k)``."""
+    if not order:
+        return np.asarray(np.abs(reduced_deg[:, 0] - recorded_deg[:, 0]))
+    a = from_euler(np.radians(recorded_deg), order)
+    b = from_euler(np.radians(reduced_deg), order)
+    return np.asarray(np.degrees(angle_between(a, b)))
+
+
+def reduce_take(
+    take: Take, tolerance_deg: float, tolerance_m: float = 0.001, error: str = "angle"
+) -> TakeReduction:
+    """Keys for every dof. ``error="angle"`` bounds each joint's rotation angle
+    (and, as a consequence, each Euler dof); ``"dof"`` bounds each Euler dof only."""
+    if error not in ("angle", "dof"):
+        raise TakeError(f"error {error!r}: use 'angle' or 'dof'")
     if len(take.times) == 0:
         raise TakeError(f"{take.path}: no solved frames to reduce")
     skeleton = take.skeleton()
@@ -67,7 +115,68 @@ def reduce_take(take: Take, tolerance_deg: float, tolerance_m: float = 0.001) ->
     t = take.times
     rotations = reduce_channels(t, rot, dict.fromkeys(rot, tolerance_deg))
     translations = reduce_channels(t, trans, dict.fromkeys(trans, tolerance_m))
-    return TakeReduction(rotations, translations, tuple(rot))
+    groups = rotation_groups(skeleton, list(rot))
+    grouped = {n for _, _, names in groups for n in names}
+    groups += [(n, "", [n]) for n in rot if n not in grouped]  # a dof without its joint's others
+    changed = False
+    keys = dict(rotations.keys)
+    joint_err: dict[str, float] = {}
+    sq = 0.0
+    count = 0
+    for joint, order, names in groups:
+        if error == "dof":
+            order = ""  # each dof on its own, as the per-dof reduction measured it
+        recorded = np.column_stack([rot[n] for n in names])
+        tol = np.full(len(t), tolerance_deg)  # per frame, shared by the joint's dofs
+        for round_ in range(TIGHTEN_ROUNDS + 2):
+            reduced = np.column_stack([keys[n].curve()(t) for n in names])
+            errs = (
+                np.abs(reduced - recorded)
+                if not order
+                else joint_angle_error(order, recorded, reduced)[:, None]
+            )
+            worst = float(errs.max())
+            if worst <= tolerance_deg or round_ == TIGHTEN_ROUNDS + 1:
+                break
+            bad = errs[:, 0] > tolerance_deg
+            if round_ < TIGHTEN_ROUNDS:
+                # Tighter by the overshoot around the frames that overshoot (the
+                # segments through them refit), never below a third.
+                near = np.flatnonzero(bad)[:, None] + np.arange(-2, 3)
+                near = np.unique(np.clip(near, 0, len(t) - 1))
+                tol[near] = np.maximum(tol[near] * 0.9 * tolerance_deg / worst, tolerance_deg / 3)
+            else:  # a third everywhere: the bound then holds at every frame
+                tol = np.minimum(tol, tolerance_deg / 3)
+            for n in names:
+                keys[n] = reduce_channel(t, rot[n], tol)
+            changed = True
+        joint_err[joint] = worst
+        sq += float(np.sum(errs**2))
+        count += errs.size
+    if changed:
+        rotations = _measured(t, rot, keys)
+    return TakeReduction(
+        rotations,
+        translations,
+        tuple(rot),
+        max(joint_err.values(), default=0.0),
+        float(np.sqrt(sq / count)) if count else 0.0,
+        joint_err,
+        count,
+    )
+
+
+def _measured(t: np.ndarray, columns: dict[str, np.ndarray], keys: dict[str, Keys]) -> Reduction:
+    """A Reduction of given keys with their per-dof errors measured on the samples."""
+    worst = 0.0
+    sq = 0.0
+    count = 0
+    for name, y in columns.items():
+        err = np.abs(keys[name].curve()(t) - y)
+        worst = max(worst, float(err.max()))
+        sq += float(np.sum(err**2))
+        count += len(y)
+    return Reduction(dict(keys), count, worst, float(np.sqrt(sq / count)) if count else 0.0)
 
 
 def keys_to_json(red: TakeReduction) -> dict[str, Any]:

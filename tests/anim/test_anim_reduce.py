@@ -42,6 +42,81 @@ def test_smooth_signals_reduce_well(n: int, phase: float, tol: float) -> None:
     assert len(keys) <= max(2, n // 3) or n < 30
 
 
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=2, max_size=80),
+    st.lists(st.floats(0.0, 3.0), min_size=2, max_size=80),
+)
+def test_per_sample_tolerance_is_kept(values: list[float], tols: list[float]) -> None:
+    n = min(len(values), len(tols))
+    t = np.arange(n) * 0.05
+    y, tol = np.asarray(values[:n]), np.asarray(tols[:n])
+    keys = reduce_channel(t, y, tol)
+    assert np.all(np.abs(keys.curve()(t) - y) <= tol + 1e-9 * max(1.0, float(np.max(np.abs(y)))))
+
+
+def _ball_take(tmp_path: Path, seed: int):  # type: ignore[no-untyped-def]
+    """A take of a ball joint wandering on all three axes (a random walk, smoothed)."""
+    from puppet.rig import JointKind, JointSpec, Skeleton
+    from puppet.take.convert import write_solved_take
+    from puppet.take.reader import read_take
+
+    sk = Skeleton([JointSpec("hip", None, (0.0, 1.0, 0.0), JointKind.BALL, order="zxy")])
+    rng = np.random.default_rng(seed)
+    n = 240
+    walk = np.cumsum(rng.normal(0.0, 0.02, (n, 3)), axis=0)
+    kernel = np.ones(5) / 5
+    q = np.column_stack([np.convolve(walk[:, i], kernel, mode="same") for i in range(3)])
+    path = write_solved_take(tmp_path / f"b{seed}.mcap", sk, np.arange(n) / 30.0, q, name="b")
+    return read_take(path), sk
+
+
+def _fk_angle_error_deg(take, sk, red) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Per frame: the angle between recorded and reduced orientation, through FK."""
+    from puppet.rig import ForwardKinematics, Pose
+
+    pose, fk = Pose(sk), ForwardKinematics(sk)
+    reduced = np.column_stack([red.values_rad(d, take.times) for d in take.dofs])
+    out = []
+    for a, b in zip(take.q, reduced, strict=True):
+        pose.q[:] = a
+        fk.compute(pose)
+        ra = pose.world[0, :3, :3].copy()
+        pose.q[:] = b
+        fk.compute(pose)
+        rel = ra.T @ pose.world[0, :3, :3]
+        out.append(np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0))))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_ball_joint_error_is_its_rotation_angle(tmp_path: Path, seed: int) -> None:
+    from puppet.take.keys import reduce_take
+
+    take, sk = _ball_take(tmp_path, seed)
+    red = reduce_take(take, 0.1)
+    angle = _fk_angle_error_deg(take, sk, red)
+    assert angle.max() <= 0.1 + 1e-6
+    assert np.isclose(red.max_err_deg, angle.max(), atol=1e-6)
+    assert red.summary()["max_err_deg"] == red.max_err_deg
+    assert red.rotations.max_error <= 0.1 + 1e-9  # and every Euler dof within it too
+    assert red.summary()["ratio"] > 2.0
+
+
+def test_per_dof_bounds_let_the_joint_angle_exceed_them(tmp_path: Path) -> None:
+    """Why the angle is the measure: three dofs each within 0.1° add up beyond it."""
+    from puppet.take.keys import reduce_take
+
+    worst = []
+    for seed in (1, 2, 3):
+        take, sk = _ball_take(tmp_path, seed)
+        red = reduce_take(take, 0.1, error="dof")
+        assert red.rotations.max_error <= 0.1 + 1e-9
+        worst.append(_fk_angle_error_deg(take, sk, red).max())
+        assert red.summary()["ratio"] >= reduce_take(take, 0.1).summary()["ratio"]
+    assert max(worst) > 0.1
+
+
 def test_constant_channel_is_one_key() -> None:
     k = reduce_channel(np.arange(50.0), np.full(50, 3.0), 0.01)
     assert len(k) == 1 and k.values[0] == 3.0
