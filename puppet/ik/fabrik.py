@@ -43,6 +43,8 @@ class Fabrik:
         n = len(points) - 1
         self.lengths = [rot.norm(rot.sub(points[i + 1], points[i])) for i in range(n)]
         self.reach = sum(self.lengths)
+        self._backward = [(i, self.lengths[i]) for i in range(n - 1, -1, -1)]
+        self._forward = [(i + 1, self.lengths[i]) for i in range(n)]
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.cone_cos: list[float | None] = [None] * n
@@ -69,8 +71,9 @@ class Fabrik:
         constrained = self.constrained
         tol = self.tolerance
         hypot = math.hypot
-        backward = range(n - 1, -1, -1)
-        forward = range(n)
+        # (point index, length of the bone it ends) pairs: no per-bone list lookups
+        backward = self._backward
+        forward = self._forward
         it = 0
         ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
         err = math.sqrt(ex * ex + ey * ey + ez * ez)
@@ -93,7 +96,7 @@ class Fabrik:
             # Backward: the end onto the target, each joint pulled along.
             nx, ny, nz = tx, ty, tz
             x[n], y[n], z[n] = tx, ty, tz
-            for i in backward:
+            for i, li in backward:
                 dx = x[i] - nx
                 dy = y[i] - ny
                 dz = z[i] - nz
@@ -101,7 +104,7 @@ class Fabrik:
                 if d < 1e-12:  # coincident points: head back towards the root
                     dx, dy, dz = _fallback((bx - nx, by - ny, bz - nz))
                     d = 1.0
-                k = lengths[i] / d
+                k = li / d
                 nx += dx * k
                 ny += dy * k
                 nz += dz * k
@@ -114,8 +117,7 @@ class Fabrik:
                 self._forward_constrained()
             else:
                 nx, ny, nz = bx, by, bz
-                for i in forward:
-                    j = i + 1
+                for j, li in forward:
                     dx = x[j] - nx
                     dy = y[j] - ny
                     dz = z[j] - nz
@@ -123,7 +125,7 @@ class Fabrik:
                     if d < 1e-12:  # coincident points: head for the target
                         dx, dy, dz = _fallback((tx - nx, ty - ny, tz - nz))
                         d = 1.0
-                    k = lengths[i] / d
+                    k = li / d
                     nx += dx * k
                     ny += dy * k
                     nz += dz * k

@@ -89,8 +89,12 @@ class RigKinematics:
         """Drop cached transforms of ``joint`` and everything below it (its dofs changed)."""
         cache = self._cache
         below = self.subtree[joint]
-        for j in [j for j in cache if j in below]:  # the cache is small; subtrees may not be
-            del cache[j]
+        if len(below) <= len(cache):  # a limb: drop its few joints
+            for j in below:
+                cache.pop(j, None)
+        else:  # a big subtree (the spine): scan the smaller cache
+            for j in [j for j in cache if j in below]:
+                del cache[j]
 
     def base(self, joint: int) -> tuple[Mat, Vec]:
         """World transform of the parent of ``joint`` (identity for a root)."""

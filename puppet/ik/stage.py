@@ -349,6 +349,7 @@ class IkStage:
             defaults.append(con.weight)
             items.append(item)
         self.items = _solve_order(items, self.kin)
+        self._written = sorted({d for item in self.items for d in item.dofs})
         self.coordinates: tuple[str, ...] = tuple(names)
         self.values = np.array(defaults, dtype=float)
         self._defaults = self.values.copy()
@@ -389,11 +390,17 @@ class IkStage:
         # A dof nobody wrote since our last output keeps its earlier FK value,
         # so a partial blend stays a blend instead of creeping onto the IK pose.
         out, ref = self._out, self._fk_ref
+        # Only the items' own dofs can differ from FK in our output (solvers write
+        # nothing else), so only they need the check.
         if out is not None and ref is not None and len(out) == len(fk):
-            fk = [r if v == o else v for v, o, r in zip(fk, out, ref)]
+            for d in self._written:
+                if fk[d] == out[d]:
+                    fk[d] = ref[d]
         q = list(fk)
         values = self.values.tolist()
-        if not all(map(math.isfinite, values)):  # a NaN from upstream: use the defaults there
+        # a NaN from upstream: use the defaults there (the sum is finite when all are,
+        # and the check below is exact where it is not)
+        if not math.isfinite(sum(values)):
             values = [v if math.isfinite(v) else d for v, d in zip(values, self._default_list)]
         kin = self.kin
         kin.begin(q)

@@ -433,3 +433,31 @@ def test_a_directly_bound_end_effector_still_turns(tmp_path: Path) -> None:
         pose.q[ankle] = 0.1 * k  # what the mapping wrote this tick
         stage.solve(pose, 0.004)
         assert pose.q[ankle] == pytest.approx(0.1 * k)
+
+
+def test_stage_writes_only_its_items_dofs() -> None:
+    # The stage compares its last output with FK only on the items' dofs (a
+    # speed-up that holds because solvers write nothing else): check that here
+    # on the benchmark's full rig, every solver kind, moving goals, a partial blend.
+    from benchmarks.ik import full_rig_config
+    from puppet.config import from_dict
+
+    cfg = from_dict(full_rig_config(), Path("<test:full-rig>"))
+    sk = cfg.skeleton()
+    stage = build_ik(cfg.sections["ik"], sk)
+    stage.values[stage.index("ik.spine.blend")] = 0.5
+    pose = Pose(sk)
+    written = stage._written  # type: ignore[attr-defined]
+    others = np.setdiff1d(np.arange(sk.n_dofs), written)
+    assert 0 < len(written) < sk.n_dofs
+    rng = np.random.default_rng(5)
+    hands = [stage.index(f"ik.{g}.{a}") for g in ("arm_l", "arm_r", "chest") for a in "xyz"]
+    for k in range(40):
+        pose.q[others] = rng.uniform(-0.5, 0.5, len(others))  # FK bindings move too
+        sk.clamp(pose.q)
+        before = pose.q.copy()
+        stage.values[hands] = 0.05 * math.sin(0.2 * k)
+        report = stage.solve(pose, 0.001)
+        assert report.failure == ""
+        assert np.array_equal(pose.q[others], before[others]), k
+        assert not np.array_equal(pose.q[written], before[written]) or k == 0
