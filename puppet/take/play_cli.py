@@ -5,6 +5,10 @@ drive every dof; outputs and the viewer follow. ``--arm`` keeps the devices:
 the armed joints/dofs/channels are performed live between ``--punch-in`` and
 ``--punch-out`` (with pre-roll and crossfades) over the take, and
 ``--record DIR`` records the composite as a new take.
+
+A pass can also live in the config, ``[record.pass]`` (take, arm, punch_in,
+punch_out, pre_roll, crossfade, record): ``puppet play --config CONFIG``
+runs it, recording into ``[record] dir``; command-line flags override it.
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "play", help="play a take to the viewer and outputs (or layer a pass)"
     )
-    p.add_argument("take", type=Path)
+    p.add_argument(
+        "take", type=Path, nargs="?", default=None, help="default: [record.pass] take of --config"
+    )
     p.add_argument("--config", type=Path, default=None, help="default: the take's own config")
     p.add_argument("--loop", action="store_true")
     p.add_argument("--speed", type=float, default=1.0)
@@ -40,12 +46,30 @@ def register(subparsers: Any) -> None:
         metavar="NAME",
         help="layered pass: live joints/dofs/channels",
     )
-    p.add_argument("--punch-in", type=float, default=0.0, metavar="S")
-    p.add_argument("--punch-out", type=float, default=None, metavar="S")
-    p.add_argument("--pre-roll", type=float, default=2.0, metavar="S")
-    p.add_argument("--crossfade", type=float, default=0.25, metavar="S")
+    # Defaults come from [record.pass], else PASS_DEFAULTS.
+    p.add_argument("--punch-in", type=float, default=None, metavar="S", help="default 0")
+    p.add_argument("--punch-out", type=float, default=None, metavar="S", help="default: the end")
+    p.add_argument("--pre-roll", type=float, default=None, metavar="S", help="default 2")
+    p.add_argument("--crossfade", type=float, default=None, metavar="S", help="default 0.25")
     p.add_argument("--record", type=Path, default=None, metavar="DIR", help="record the composite")
     p.set_defaults(func=cmd_play)
+
+
+PASS_DEFAULTS = {"punch_in": 0.0, "punch_out": None, "pre_roll": 2.0, "crossfade": 0.25}
+
+
+def pass_settings(args: argparse.Namespace, section: Any) -> dict[str, Any]:
+    """Punch times, pre-roll and crossfade: the flags, else ``[record.pass]``, else defaults."""
+    out = {}
+    for key, default in PASS_DEFAULTS.items():
+        flag = getattr(args, key)
+        out[key] = flag if flag is not None else getattr(section, key, default)
+    return out
+
+
+def config_pass(config: Any) -> Any:
+    record = getattr(config, "sections", {}).get("record")
+    return getattr(record, "pass_", None)
 
 
 def rig_only_config(take_header: dict[str, Any]) -> Any:
@@ -94,20 +118,38 @@ def _play(args: argparse.Namespace) -> int:
     from puppet.take.reader import read_take
     from puppet.take.recorder import RecorderSink
 
-    take = read_take(args.take)
-    config = load_play_config(take.header, args.config)
+    section = None
+    if args.take is None:
+        if args.config is None:
+            print("puppet play: give a TAKE, or a --config with [record.pass]", file=sys.stderr)
+            return 2
+        from puppet.config import load
+
+        config = load(args.config)
+        section = config_pass(config)
+        if section is None:
+            raise ConfigError(
+                str(args.config), "record.pass", "a [record.pass] section, or a TAKE", "none"
+            )
+        take = read_take(section.take)
+    else:
+        take = read_take(args.take)
+        config = load_play_config(take.header, args.config)
+        if args.config is not None:
+            section = config_pass(config)
+    arm = args.arm or (section.arm if section is not None else None)
+    record_dir = args.record
+    if record_dir is None and section is not None and section.record and not args.arm:
+        record_dir = config.sections["record"].dir
     layer: PlaybackLayer | PassLayer
-    if args.arm:
+    if arm:
         daemon = Daemon(config)
         layer = PassLayer(
             take,
             daemon.pipeline.skeleton,
-            args.arm,
-            punch_in=args.punch_in,
-            punch_out=args.punch_out,
-            pre_roll=args.pre_roll,
-            crossfade=args.crossfade,
+            arm,
             config=config,
+            **pass_settings(args, section),
         )
     else:
         config = dataclasses.replace(config, devices=(), mocks=(), bindings=())
@@ -116,8 +158,10 @@ def _play(args: argparse.Namespace) -> int:
             take, daemon.pipeline.skeleton, speed=args.speed, start=args.start, loop=args.loop
         )
     daemon.pipeline.add_layer(layer)
-    if args.record is not None:
-        daemon.add_sink(RecorderSink.for_directory(args.record, config, daemon.clock))
+    recorder = None
+    if record_dir is not None:
+        recorder = RecorderSink.for_directory(record_dir, config, daemon.clock)
+        daemon.add_sink(recorder)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -145,8 +189,10 @@ def _play(args: argparse.Namespace) -> int:
         daemon.stop()
     s = daemon.summary()["loop"]
     print(
-        f"played {args.take} ({take.duration:.2f} s take): {s['ticks']} ticks at {s['achieved_hz']} Hz"
+        f"played {take.path} ({take.duration:.2f} s take): {s['ticks']} ticks at {s['achieved_hz']} Hz"
     )
+    if recorder is not None and recorder.finished:
+        print(f"recorded {', '.join(str(p) for p in recorder.finished)}")
     if daemon.loop.error is not None:
         raise TakeError(f"loop failed: {daemon.loop.error!r}")
     return 0
