@@ -207,6 +207,7 @@ class DynamixelDriver(DriverBase):
         self._want_hw_status: set[int] = set()
         self._faulted: set[int] = set()  # servos with st.fault set
         self._fast_timeout = 0.0
+        self._fast_wire = 0.0
         self._dirty = False
 
     # -- channels ------------------------------------------------------------------
@@ -357,6 +358,7 @@ class DynamixelDriver(DriverBase):
             self._fast_timeout = self._link().timeout_for(
                 len(self._request), self._fast.size, MAX_RETURN_DELAY_S
             )
+            self._fast_wire = self._link().wire(len(self._request) + self._fast.size)
         elif self.method == "sync":
             self._chain = [(i, length) for i in group]
             self._request = p.sync_read(start, length, group)
@@ -390,7 +392,8 @@ class DynamixelDriver(DriverBase):
                 if self.clock.now() < self._next_due:
                     return []
             period = 1.0 / self.options.rate_hz
-            self._next_due = max(self._next_due + period, self.clock.now())
+            due = (self._next_due or now) + period  # the first cycle sets the pace
+            self._next_due = max(due, self.clock.now())
         try:
             return self._cycle()
         except LinkError as exc:
@@ -438,7 +441,15 @@ class DynamixelDriver(DriverBase):
         now = self.clock.now()
         good, bad = reply.parse(buf)
         clean = bad is None and not reply.error_bits
-        if clean and self.options.pipeline and now < self._probe_due and reply is self._fast:
+        if (
+            clean
+            and self.options.pipeline
+            and now < self._probe_due
+            and reply is self._fast
+            # at a set rate, only when the next cycle is due before its reply could
+            # be in: else the reply would wait in the buffer and be a period old
+            and (self.options.rate_hz == 0 or self._next_due - now <= self._fast_wire)
+        ):
             link.send(self._request)  # next request on the wire while this reply is decoded
             self._inflight = reply
         if clean and not self._faulted:

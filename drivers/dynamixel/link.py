@@ -36,6 +36,8 @@ class Link:
         self.handler = handler
         self.ser = handler.ser
         self._fd: int = handler.ser.fileno()
+        self._poll = select.poll()  # registered once: cheaper per wait than select.select
+        self._poll.register(self._fd, select.POLLIN)
         self.baud = baud
         # USB adapters add up to the latency timer each way; a pty adds nothing.
         self.slack_s = 2 * latency_ms * 1e-3 + 2e-3
@@ -83,12 +85,14 @@ class Link:
         than the packet takes to decode.
         """
         fd = self._fd
+        wait = self._poll.poll
         deadline = time.perf_counter() + timeout
         try:
-            data = os.read(fd, n) if select.select((fd,), (), (), timeout)[0] else b""
+            # poll takes milliseconds and rounds up: never shorter than asked
+            data = os.read(fd, n) if wait(timeout * 1e3) else b""
             while len(data) < n:
                 left = deadline - time.perf_counter()
-                if left <= 0 or not select.select((fd,), (), (), left)[0]:
+                if left <= 0 or not wait(left * 1e3):
                     break
                 more = os.read(fd, n - len(data))
                 if not more:

@@ -7,12 +7,16 @@ Prints the port path (a by-id style link to the pty) to put in a config's
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import signal
 import sys
 import threading
 
 from mocks.dynamixel.models import MODELS
 from mocks.dynamixel.server import BusMockOptions, DynamixelBusMock, parse_ids
+from puppet.config.schema import Where, parse
+from puppet.errors import ConfigError
 
 
 def main(argv: list[str]) -> int:
@@ -41,12 +45,29 @@ def main(argv: list[str]) -> int:
         help="drop, bad_crc, bad_length, alert or silent on a servo (repeatable)",
     )
     ap.add_argument("--duration", type=float, default=0.0, help="seconds to run (0 = until Ctrl-C)")
+    ap.add_argument(
+        "--options-json",
+        default="",
+        metavar="JSON",
+        help="every option as a [mocks.options] table in JSON (overrides the flags above)",
+    )
+    ap.add_argument(
+        "--exit-on-stdin-eof", action="store_true", help="stop when stdin closes (a parent died)"
+    )
     args = ap.parse_args(argv)
     try:
         parse_ids(args.ids)
     except ValueError as exc:
         print(f"puppet mock dynamixel: {exc}", file=sys.stderr)
         return 2
+    if args.options_json:
+        try:
+            table = json.loads(args.options_json)
+            opts = parse(BusMockOptions, table, Where("--options-json", "options"))
+        except (ValueError, ConfigError) as exc:
+            print(f"puppet mock dynamixel: {exc}", file=sys.stderr)
+            return 2
+        return _serve(opts, [], args)
     opts = BusMockOptions(
         ids=args.ids,
         baud=args.baud,
@@ -60,20 +81,31 @@ def main(argv: list[str]) -> int:
         by_id_dir=args.by_id_dir,
         spin_us=args.spin_us,
     )
-    mock = DynamixelBusMock("cli", opts)
+    return _serve(opts, args.fault, args)
+
+
+def _serve(opts: BusMockOptions, fault_flags: list[str], args: argparse.Namespace) -> int:
+    mock = DynamixelBusMock("cli", dataclasses.replace(opts, process=False))
     path = mock.start()
     try:
-        for spec in args.fault:
+        for spec in fault_flags:
             kind, _, rest = spec.partition(":")
             dxl_id, _, rate = rest.partition(":")
             mock.inject(kind, int(dxl_id), count=None, rate=float(rate or 1.0))
     except (ValueError, KeyError) as exc:
-        print(f"puppet mock dynamixel: bad --fault {args.fault}: {exc}", file=sys.stderr)
+        print(f"puppet mock dynamixel: bad --fault {fault_flags}: {exc}", file=sys.stderr)
         mock.stop()
         return 2
     print(path, flush=True)
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
+    if args.exit_on_stdin_eof:
+
+        def watch_stdin() -> None:
+            sys.stdin.read()
+            done.set()
+
+        threading.Thread(target=watch_stdin, daemon=True).start()
     try:
         done.wait(args.duration if args.duration > 0 else None)
     except KeyboardInterrupt:

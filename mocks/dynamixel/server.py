@@ -11,10 +11,13 @@ adapter does.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import json
 import math
 import os
 import pty
 import select
+import subprocess
 import sys
 import tempfile
 import threading
@@ -25,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drivers.dynamixel import protocol as p
-from mocks.dynamixel.bus import Bus, Fault
+from mocks.dynamixel.bus import FAULT_KINDS, Bus, Fault
 from mocks.dynamixel.models import MODELS
 from mocks.dynamixel.servo import Servo
 from puppet.config.schema import Where, opt
@@ -51,6 +54,23 @@ def parse_ids(spec: str | list[int] | tuple[int, ...]) -> list[int]:
 
 
 @dataclass(frozen=True)
+class FaultSpec:
+    """A fault the emulator injects by itself (``faults = [{ kind = "silent", id = 3, after_s = 2 }]``)."""
+
+    kind: str = opt(doc="drop, bad_crc, bad_length, alert or silent")
+    id: int = opt(min=0, max=252, doc="the servo")
+    after_s: float = opt(0.0, min=0.0, doc="seconds after the mock starts")
+    for_s: float = opt(0.0, min=0.0, doc="how long it lasts (0 = until the mock stops)")
+    count: int = opt(0, min=0, doc="replies it spoils (0 = every one while it lasts)")
+    rate: float = opt(1.0, min=0.0, max=1.0, doc="chance that each reply is spoiled")
+    value: int = opt(0x20, min=0, max=255, doc="alert: the Hardware Error Status (0x20 overload)")
+
+    def check(self, where: Where) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise where.key("kind").error("one of " + ", ".join(FAULT_KINDS), self.kind)
+
+
+@dataclass(frozen=True)
 class BusMockOptions:
     ids: str = opt("1-6", doc='servo IDs, e.g. "1-6,9"')
     baud: int = opt(4_000_000, min=9600, doc="bus baud rate")
@@ -68,12 +88,19 @@ class BusMockOptions:
     spin_us: float = opt(
         0.0, min=0, doc="busy-wait the last µs before a reply (precise; burns a core)"
     )
+    process: bool = opt(
+        False, doc="run the bus in a child process (its timing does not share our GIL)"
+    )
+    faults: tuple[FaultSpec, ...] = opt((), doc="faults injected on a schedule")
 
     def check(self, where: Where) -> None:
         try:
-            parse_ids(self.ids)
+            ids = parse_ids(self.ids)
         except ValueError as exc:
             raise where.key("ids").error('IDs like "1-6,9" in 0..252', self.ids) from exc
+        for k, fault in enumerate(self.faults):
+            if fault.id not in ids:
+                raise where.key("faults").index(k).key("id").error(f"one of ids {ids}", fault.id)
         for m in (self.model, *self.models.values()):
             if m not in MODELS:
                 raise where.key("model").error("one of " + ", ".join(MODELS), m)
@@ -158,44 +185,104 @@ class DynamixelBusMock:
         self._thread: threading.Thread | None = None
         self._wake_r, self._wake_w = os.pipe()
         self._switch = sys.getswitchinterval()
+        self._child: subprocess.Popen[str] | None = None
+        # (bus time, fault, start?) in time order: applied by the bus loop
+        self._schedule: list[tuple[float, FaultSpec, bool]] = sorted(
+            [(f.after_s, f, True) for f in o.faults]
+            + [(f.after_s + f.for_s, f, False) for f in o.faults if f.for_s > 0],
+            key=lambda e: (e[0], not e[2]),
+        )
 
     # -- lifecycle ------------------------------------------------------------------------
     def start(self) -> str:
+        if self.options.process:
+            return self._start_child()
         # dynamixel-sdk busy-waits holding the GIL; in-process the bus thread would
         # only run every 5 ms (the default switch interval) and replies would time out.
         self._switch = sys.getswitchinterval()
         sys.setswitchinterval(min(self._switch, 100e-6))
+        self.t0 = time.perf_counter()
         self._open_pty()
         self._thread = threading.Thread(target=self._run, name=f"mock:{self.name}", daemon=True)
         self._thread.start()
         return str(self.link)
 
     def stop(self) -> None:
-        self._stop.set()
-        os.write(self._wake_w, b"x")
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        self._close_pty()
+        if self._child is not None:
+            self._stop_child()
+        else:
+            self._stop.set()
+            os.write(self._wake_w, b"x")
+            if self._thread is not None:
+                self._thread.join(timeout=5)
+            self._close_pty()
+            sys.setswitchinterval(self._switch)
         with contextlib.suppress(OSError):
             os.close(self._wake_r)
             os.close(self._wake_w)
         if self._tmp is not None:
             self._tmp.cleanup()
-        sys.setswitchinterval(self._switch)
+
+    # -- in a child process -------------------------------------------------------------
+    def _start_child(self) -> str:
+        """``puppet mock dynamixel`` with these options in a child; its by-id link is ours."""
+        opts = dataclasses.replace(self.options, process=False)
+        if not opts.by_id_dir:
+            opts = dataclasses.replace(opts, by_id_dir=str(self.by_id_dir))
+        if not opts.serial:
+            opts = dataclasses.replace(opts, serial=self.serial)
+        root = Path(__file__).resolve().parents[2]
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), env.get("PYTHONPATH")) if p)
+        cmd = [sys.executable, "-m", "mocks.dynamixel.cli", "--options-json"]
+        cmd += [json.dumps(dataclasses.asdict(opts)), "--exit-on-stdin-eof"]
+        # stdin stays open while we live: the child exits when it reads EOF (we died)
+        self._child = subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+        )
+        assert self._child.stdout is not None
+        path = self._child.stdout.readline().strip()
+        if not path:
+            self._stop_child()
+            raise RuntimeError(f"mock {self.name}: the emulator process did not start")
+        self.link = Path(path)
+        return path
+
+    def _stop_child(self) -> None:
+        child, self._child = self._child, None
+        if child is None:
+            return
+        child.terminate()
+        try:
+            child.wait(5)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait(5)
+        for stream in (child.stdin, child.stdout):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
+
+    def _in_process(self, what: str) -> None:
+        if self.options.process:
+            raise RuntimeError(f"mock {self.name}: {what} needs process = false")
 
     def now(self) -> float:
         return time.perf_counter() - self.t0
 
     def servo(self, dxl_id: int) -> Servo:
+        self._in_process("servo()")
         return self.bus.servos[dxl_id]
 
     def inject(
         self, kind: str, dxl_id: int, count: int | None = 1, rate: float = 1.0, value: int = 0x20
     ) -> None:
+        self._in_process("inject()")
         with self._lock:
             self.bus.inject(Fault(kind, dxl_id, count, rate, value))
 
     def clear(self, dxl_id: int | None = None) -> None:
+        self._in_process("clear()")
         with self._lock:
             self.bus.clear(dxl_id)
 
@@ -206,6 +293,7 @@ class DynamixelBusMock:
 
     def vanish(self, downtime_s: float) -> None:
         """Unplug: the pty closes now and a new one appears after ``downtime_s``."""
+        self._in_process("vanish()")
         with self._lock:
             self._gone_until = time.perf_counter() + downtime_s
             # hold the old slave open while away so the new pty cannot reuse its number
@@ -243,6 +331,8 @@ class DynamixelBusMock:
         arrived = 0.0
         spin = self.options.spin_us * 1e-6
         while not self._stop.is_set():
+            if self._schedule and self.now() >= self._schedule[0][0]:
+                self._apply_schedule()
             master = self._master
             if master < 0:
                 if self._gone_until and time.perf_counter() >= self._gone_until:
@@ -259,7 +349,10 @@ class DynamixelBusMock:
                 self._drain_wake()
                 continue
             try:
-                ready, _, _ = select.select([master, self._wake_r], [], [], 0.05)
+                idle = 0.05
+                if self._schedule:
+                    idle = max(0.0, min(idle, self._schedule[0][0] - self.now()))
+                ready, _, _ = select.select([master, self._wake_r], [], [], idle)
             except (OSError, ValueError):
                 continue
             if self._wake_r in ready:
@@ -300,6 +393,17 @@ class DynamixelBusMock:
                         break
                 bus_free = t_in + (replies[-1].at if replies else 0.0)
                 arrived = bus_free
+
+    def _apply_schedule(self) -> None:
+        now = self.now()
+        with self._lock:
+            while self._schedule and now >= self._schedule[0][0]:
+                _, f, begin = self._schedule.pop(0)
+                if begin:
+                    count = f.count or None
+                    self.bus.inject(Fault(f.kind, f.id, count, f.rate, f.value))
+                else:
+                    self.bus.clear(f.id)
 
     def _drain_wake(self) -> None:
         with contextlib.suppress(BlockingIOError, OSError):
