@@ -8,8 +8,11 @@ Keys (``puppet bench core --json``):
 * ``loop_lateness_us_p50_1khz`` / ``_p99_1khz`` — 10 s at 1 kHz (2 s with
   ``--quick``), empty work. Target ≤ 100 µs at p99.
 * ``filter_us_per_frame_90ch`` — One Euro over 90 channels, one frame.
-* ``python_ref_us`` — a fixed pure-Python workload timed in the same run, so
-  figures from a loaded or throttled machine can be read relative to it.
+* ``python_ref_us`` — a fixed pure-Python workload timed in the same run (the
+  lower of a measurement before and one after the ticks), so figures from a
+  loaded or throttled machine can be read relative to it.
+* ``tick_40j_90ch_per_ref`` / ``tick_demo_per_ref`` — the tick p50 divided by
+  ``python_ref_us``: comparable across runs on a machine whose load swings.
 """
 
 from __future__ import annotations
@@ -95,7 +98,8 @@ def python_reference_us() -> float:
 
 def run(quick: bool = False) -> dict[str, float | int]:
     n = 500 if quick else 5000
-    result: dict[str, float | int] = {"python_ref_us": round(python_reference_us(), 2)}
+    ref_before = python_reference_us()
+    result: dict[str, float | int] = {}
 
     demo = Pipeline(load(), ChannelTable())
     feed = [Sample(f"sig/{c.name}", 0.1, None, 0.0) for c in load().devices[0].options.channels]
@@ -107,6 +111,10 @@ def run(quick: bool = False) -> dict[str, float | int]:
     p50, p99 = _percentiles(_time_steps(big, n, feed))
     result["tick_us_p50_40j_90ch"] = round(p50, 1)
     result["tick_us_p99_40j_90ch"] = round(p99, 1)
+    ref = min(ref_before, python_reference_us())
+    result["python_ref_us"] = round(ref, 2)
+    result["tick_40j_90ch_per_ref"] = round(p50 / ref, 3)
+    result["tick_demo_per_ref"] = round(result["tick_us_p50_demo"] / ref, 3)
 
     idx = np.arange(90)
     f = OneEuro(idx, np.full(90, 1.0), np.full(90, 0.1), np.full(90, 1.0))

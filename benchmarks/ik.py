@@ -21,7 +21,11 @@ Keys (``puppet bench ik --json``), all microseconds per solve unless noted:
   Target ≥ 100.
 * ``ik_python_ref_us`` — the fixed pure-Python workload of ``core``'s
   ``python_ref_us``, timed in this run: the absolute figures above scale with
-  it on a loaded or slow machine; the speed-ups do not.
+  it on a loaded or slow machine; the speed-ups do not. It is the lower of a
+  measurement before and one after the problems.
+* ``ik_fabrik10_warm_per_ref``, ``ik_two_bone_rig_per_ref``,
+  ``rig_full_tick_per_ref`` — those figures divided by ``ik_python_ref_us``:
+  comparable across runs on a machine whose load swings.
 """
 
 from __future__ import annotations
@@ -335,16 +339,26 @@ def bench_full_tick(n: int, n_ikpy: int) -> dict[str, float]:
     }
 
 
+def _python_ref_us() -> float:
+    """``core``'s fixed pure-Python workload, µs per run (best of five)."""
+    ref = timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)
+    return min(ref) / 200 * 1e6
+
+
 def run(quick: bool = False) -> dict[str, float | int]:
     n = 2000 if quick else 20000
     n_ikpy = 5 if quick else 40
     result: dict[str, float | int] = {}
-    ref = timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)
-    result["ik_python_ref_us"] = round(min(ref) / 200 * 1e6, 2)
+    ref_before = _python_ref_us()
     result.update(bench_two_bone(n, n_ikpy))
     result.update(bench_fabrik(n, n_ikpy))
     result.update(bench_dls(n // 4, n_ikpy))
     result.update(bench_full_tick(300 if quick else 3000, 2 if quick else 5))
+    ref = min(ref_before, _python_ref_us())
+    result["ik_python_ref_us"] = round(ref, 2)
+    for key in ("ik_fabrik10_warm", "ik_two_bone_rig", "rig_full_tick"):
+        value = result[f"{key}_us_p50" if key == "rig_full_tick" else f"{key}_us"]
+        result[f"{key}_per_ref"] = round(value / ref, 4)
     return result
 
 

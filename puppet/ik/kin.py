@@ -67,8 +67,15 @@ class RigKinematics:
             ids = [d.axis_id for d in rots]
             ball = len(rots) == 3 and GENERAL not in ids and len(set(ids)) == 3
             self._rot_layout.append((rots, "".join("xyz"[i] for i in ids) if ball else ""))
-        self._split: list[tuple[tuple[Dof, ...], tuple[Dof, ...]]] = [
-            (tuple(d for d in ds if not d.rotation), tuple(d for d in ds if d.rotation))
+        # compose()'s per-joint steps as plain tuples (no attribute lookups per tick):
+        # translations (q index, axis x, y, z), rotations (q index, axis id, axis).
+        self._steps: list[
+            tuple[tuple[tuple[int, float, float, float], ...], tuple[tuple[int, int, Vec], ...]]
+        ] = [
+            (
+                tuple((d.index, *d.axis) for d in ds if not d.rotation),
+                tuple((d.index, d.axis_id, d.axis) for d in ds if d.rotation),
+            )
             for ds in self.dofs
         ]
         self.subtree: list[frozenset[int]] = [frozenset() for _ in range(n)]
@@ -127,12 +134,12 @@ class RigKinematics:
     def compose(self, joint: int, r: Mat, p: Vec, q: Sequence[float]) -> tuple[Mat, Vec]:
         """The joint's world transform given its parent's (``r``, ``p``) and ``q``."""
         ox, oy, oz = self.offset[joint]
-        trans, rots = self._split[joint]
-        for d in trans:
-            v = q[d.index]
-            ox += d.axis[0] * v
-            oy += d.axis[1] * v
-            oz += d.axis[2] * v
+        trans, rots = self._steps[joint]
+        for i, ax, ay, az in trans:
+            v = q[i]
+            ox += ax * v
+            oy += ay * v
+            oz += az * v
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
         p = (
             p[0] + r0 * ox + r1 * oy + r2 * oz,
@@ -140,9 +147,8 @@ class RigKinematics:
             p[2] + r6 * ox + r7 * oy + r8 * oz,
         )
         sin, cos = math.sin, math.cos
-        for d in rots:  # r ← r · R_axis(angle), inlined for principal axes
-            a = d.axis_id
-            angle = q[d.index]
+        for i, a, axis in rots:  # r ← r · R_axis(angle), inlined for principal axes
+            angle = q[i]
             c = cos(angle)
             sn = sin(angle)
             if a == 0:
@@ -159,7 +165,7 @@ class RigKinematics:
                 r6, r7 = r6 * c + r7 * sn, r7 * c - r6 * sn
             else:
                 r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot.mul(
-                    (r0, r1, r2, r3, r4, r5, r6, r7, r8), rot.axis_angle(d.axis, angle)
+                    (r0, r1, r2, r3, r4, r5, r6, r7, r8), rot.axis_angle(axis, angle)
                 )
         return (r0, r1, r2, r3, r4, r5, r6, r7, r8), p
 
