@@ -3,8 +3,9 @@
 At these sizes (tens of joints) every numpy call costs more than its
 arithmetic, so FK is arranged as a handful of wide calls:
 
-* every rotation dof becomes a matrix in a few elementwise calls over all
-  dofs at once (Rodrigues, ``R = (I + K²) + sin θ·K − cos θ·K²``);
+* every rotation dof's matrix is gathered from one vector of 0, 1 and the
+  dofs' sines and cosines (only rotations about other than ±x, ±y, ±z need
+  arithmetic, Rodrigues);
 * each joint multiplies at most three of them (identity-padded slots);
 * world matrices are composed by pointer jumping: in round k every joint
   multiplies in the product of its 2^k nearest ancestors, so a tree of depth D
@@ -39,6 +40,15 @@ def jump_tables(parents: np.ndarray) -> list[np.ndarray]:
     return tables
 
 
+def _principal(axis: np.ndarray) -> tuple[int, float] | None:
+    """(axis index, sign) when ``axis`` is ±x, ±y or ±z, else None."""
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) == 1 and abs(axis[nonzero[0]]) == 1.0:
+        a = int(nonzero[0])
+        return a, float(axis[a])
+    return None
+
+
 class ForwardKinematics:
     """Precomputed FK for one skeleton; ``compute(pose)`` fills ``pose.world``."""
 
@@ -49,43 +59,63 @@ class ForwardKinematics:
         trans = np.flatnonzero(skeleton.dof_kind == DofKind.TRANSLATION)
         self._rot = rot
         n_rot = len(rot)
-        k = np.array([_cross_matrix(skeleton.dof_axis[d]) for d in rot]).reshape(n_rot, 3, 3)
-        k2 = np.einsum("nij,njk->nik", k, k)
-        # Rodrigues: R = (I + K²) + sin θ·K − cos θ·K², as (n, 9) rows: a few wide
-        # elementwise calls (a stacked matmul costs a BLAS call per dof).
-        self._a = (np.eye(3) + k2).reshape(n_rot, 9)
-        self._k = k.reshape(n_rot, 9)
-        self._k2 = k2.reshape(n_rot, 9)
-        self._theta = np.empty(n_rot)
-        self._sin = np.empty((n_rot, 1))
-        self._cos = np.empty((n_rot, 1))
-        self._tmp9 = np.empty((n_rot, 9))
-        # Slot table: joint j's s-th rotation is rotation-dof index slots[s, j]
-        # (n_rot means identity).
-        slots = np.full((n, 3), n_rot, dtype=np.intp)
-        fill = np.zeros(n, dtype=np.intp)
+        # Every rotation entry is read from one vector,
+        #   [0, 1, sin θ (n_rot), cos θ (n_rot), −sin θ (n_rot), general-axis matrices],
+        # so a rotation about ±x, ±y or ±z costs no arithmetic at all: one gather
+        # builds all of them. Other axes use Rodrigues, R = (I + K²) + sin θ·K − cos θ·K².
+        zero, one = 0, 1
+        sin0, cos0, nsin0 = 2, 2 + n_rot, 2 + 2 * n_rot
+        general: list[int] = []
+        entries: list[list[int]] = []
         for r, d in enumerate(rot):
-            j = skeleton.dof_joint[d]
-            slots[j, fill[j]] = r
-            fill[j] += 1
-        self._n_slots = int(fill.max(initial=0))
-        # Stored slot-major so each slot's gathered matrices are contiguous: a
-        # stacked matmul on strided operands leaves BLAS for a much slower loop.
-        self._slots = np.ascontiguousarray(slots[:, : max(self._n_slots, 1)].T)
-        self._rmat = np.empty((n_rot + 1, 9))
-        self._rmat[n_rot] = np.eye(3).reshape(9)
-        self._rmat3 = self._rmat.reshape(n_rot + 1, 3, 3)
+            pa = _principal(skeleton.dof_axis[d])
+            if pa is None:
+                base = 2 + 3 * n_rot + 9 * len(general)
+                general.append(r)
+                entries.append(list(range(base, base + 9)))
+                continue
+            a, sign = pa
+            s_pos, s_neg = (sin0 + r, nsin0 + r) if sign > 0 else (nsin0 + r, sin0 + r)
+            c = cos0 + r
+            m = [[one, zero, zero], [zero, one, zero], [zero, zero, one]]
+            b, e = (a + 1) % 3, (a + 2) % 3  # R_a: the (b, e) block is (cos, −sin; sin, cos)
+            m[b][b], m[b][e], m[e][b], m[e][e] = c, s_neg, s_pos, c
+            entries.append([m[i][j] for i in range(3) for j in range(3)])
+        identity = [one, zero, zero, zero, one, zero, zero, zero, one]
+        self._general = np.array(general, dtype=np.intp)
+        k = np.array([_cross_matrix(skeleton.dof_axis[rot[r]]) for r in general]).reshape(-1, 3, 3)
+        k2 = np.einsum("nij,njk->nik", k, k)
+        self._a = (np.eye(3) + k2).reshape(-1, 9)
+        self._k = k.reshape(-1, 9)
+        self._k2 = k2.reshape(-1, 9)
+        self._tmp9 = np.empty((len(general), 9))
+        self._trig = np.zeros(2 + 3 * n_rot + 9 * len(general))
+        self._trig[one] = 1.0
+        self._theta = np.empty(n_rot)
+        # Slot table: entry indices of joint j's s-th rotation matrix at [s, j]
+        # (the identity for unused slots), slot-major so that each slot's
+        # matrices are contiguous: a stacked matmul on strided operands leaves
+        # BLAS for a much slower loop.
+        per_joint: list[list[list[int]]] = [[] for _ in range(n)]
+        for r, d in enumerate(rot):
+            per_joint[int(skeleton.dof_joint[d])].append(entries[r])
+        self._n_slots = max((len(m) for m in per_joint), default=0)
+        table = np.empty((max(self._n_slots, 1), n, 9), dtype=np.intp)
+        for j, mats in enumerate(per_joint):
+            for s in range(table.shape[0]):
+                table[s, j] = mats[s] if s < len(mats) else identity
+        self._table = table
         self._pair = np.empty((n, 3, 3))
         # Translation: joint tj's local position = offset + (A @ q[trans]) for the
         # joints that have translation dofs.
         self._trans = trans
         self._tjoints = np.unique(skeleton.dof_joint[trans])
         self._toffset = skeleton.offsets[self._tjoints].copy()
-        a = np.zeros((len(self._tjoints), 3, len(trans)))
-        for c, d in enumerate(trans):
+        tmatrix = np.zeros((len(self._tjoints), 3, len(trans)))
+        for col, d in enumerate(trans):
             row = int(np.searchsorted(self._tjoints, skeleton.dof_joint[d]))
-            a[row, :, c] = skeleton.dof_axis[d]
-        self._tmatrix = a.reshape(3 * len(self._tjoints), len(trans))
+            tmatrix[row, :, col] = skeleton.dof_axis[d]
+        self._tmatrix = tmatrix.reshape(3 * len(self._tjoints), len(trans))
         # Pointer jumping works on (n + 1) matrices: the last one is the identity
         # "above the root". Two buffers alternate between rounds; the last round
         # writes into the pose. Offsets and bottom rows never change: set once.
@@ -99,15 +129,20 @@ class ForwardKinematics:
         if self._n_slots == 0:
             out[...] = np.eye(3)
             return
-        np.take(q, self._rot, out=self._theta)
-        np.sin(self._theta, out=self._sin[:, 0])
-        np.cos(self._theta, out=self._cos[:, 0])
-        rm = self._rmat[:-1]
-        np.multiply(self._k, self._sin, out=rm)
-        np.multiply(self._k2, self._cos, out=self._tmp9)
-        rm -= self._tmp9
-        rm += self._a
-        g = self._rmat3[self._slots]  # (slots, n, 3, 3)
+        n_rot = len(self._rot)
+        theta, trig = self._theta, self._trig
+        np.take(q, self._rot, out=theta)
+        sin, cos = trig[2 : 2 + n_rot], trig[2 + n_rot : 2 + 2 * n_rot]
+        np.sin(theta, out=sin)
+        np.cos(theta, out=cos)
+        np.negative(sin, out=trig[2 + 2 * n_rot : 2 + 3 * n_rot])
+        if len(self._general):
+            rm = trig[2 + 3 * n_rot :].reshape(-1, 9)
+            np.multiply(self._k, sin[self._general, None], out=rm)
+            np.multiply(self._k2, cos[self._general, None], out=self._tmp9)
+            rm -= self._tmp9
+            rm += self._a
+        g = trig[self._table].reshape(len(self._table), -1, 3, 3)  # (slots, n, 3, 3)
         if self._n_slots == 1:
             out[...] = g[0]
             return

@@ -155,7 +155,9 @@ def random_trees(draw: st.DrawFn) -> Skeleton:
     joints = [JointSpec("j0", None, kind=draw(st.sampled_from([JointKind.FREE, JointKind.BALL])))]
     for i in range(1, n):
         parent = draw(st.integers(max(0, i - 4), i - 1))
-        axis = (draw(coord), draw(coord), draw(st.floats(0.1, 1)))
+        signed = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+        odd = st.tuples(coord, coord, st.floats(0.1, 1))
+        axis = draw(st.one_of(st.sampled_from(signed), odd))  # ±x/y/z take a faster path
         offset = (draw(coord), draw(coord), draw(coord))
         order = draw(st.sampled_from(["xyz", "zxy", "yzx", "zyx"]))
         joints.append(JointSpec(f"j{i}", f"j{parent}", offset, draw(kinds), axis, order))
