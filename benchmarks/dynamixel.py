@@ -12,20 +12,23 @@ For N = 10 and 30 servos at 1 and 4 Mbaud:
 * ``dxl_sdk_hz_n{N}_{1m|4m}`` — the plain ``GroupSyncRead.txRxPacket`` loop of
   the SDK's examples, same emulator, same run (target: read ≥ 1.5× this);
 * ``dxl_cpu_us_per_cycle`` — the driver thread's CPU time per cycle, N = 10 at
-  4 Mbaud (target ≤ 50 µs).
+  4 Mbaud (target ≤ 50 µs), and ``dxl_cpu_per_ref`` — the same over
+  ``benchmarks.core.python_reference_us()`` measured in this run
+  (``dxl_python_ref_us``), which is what to compare across loaded machines;
+* ``dxl_read_hz_n10_{1m|4m}_inproc``, ``dxl_ratio_n10_{1m|4m}_inproc``,
+  ``dxl_cpu_us_per_cycle_inproc`` — the same driver with the emulator as a
+  thread of this process (``process = false``): its wire timing then shares
+  our GIL.
 
-The emulator runs in its own process (as a real bus would be outside ours),
-busy-waiting the last 200 µs before each reply so its timing is true to the
-wire; each run takes a fresh one.
+The emulator runs in its own process (``process = true``, as a real bus would
+be outside ours), busy-waiting the last 200 µs before each reply so its timing
+is true to the wire; each run takes a fresh one.
 """
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from drivers.dynamixel import protocol as p
@@ -39,44 +42,31 @@ def limit_hz(n: int, baud: int, turnaround_us: float = TURNAROUND_US) -> float:
     return 1.0 / (wire + turnaround_us * 1e-6)
 
 
-class _Emulator:
-    def __init__(self, n: int, baud: int) -> None:
-        root = Path(__file__).resolve().parent.parent
-        env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        cmd = [
-            sys.executable,
-            "-m",
-            "mocks.dynamixel.cli",
-            "--ids",
-            f"1-{n}",
-            "--baud",
-            str(baud),
-            "--turnaround-us",
-            str(TURNAROUND_US),
-            "--motion",
-            "sine",
-            "--spin-us",
-            "200",
-        ]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=env, cwd=root)
-        assert self.proc.stdout is not None
-        self.path = self.proc.stdout.readline().strip()
-        if not self.path:
-            raise RuntimeError("the emulator did not print a port path")
+def _emulator(n: int, baud: int, process: bool = True) -> Any:
+    from mocks.dynamixel.server import BusMockOptions, DynamixelBusMock
 
-    def close(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+    opts = BusMockOptions(
+        ids=f"1-{n}",
+        baud=baud,
+        turnaround_us=TURNAROUND_US,
+        motion="sine",
+        spin_us=200.0 if process else 0.0,  # in-process a spin would hold our GIL
+        process=process,
+    )
+    mock = DynamixelBusMock(f"bench-{n}", opts)
+    mock.start()
+    return mock
 
 
 def _ours(path: str, n: int, baud: int, seconds: float) -> tuple[float, float]:
     from drivers.dynamixel.driver import DynamixelDriver, DynamixelOptions
     from puppet.clock import MONOTONIC
 
-    opts = DynamixelOptions(port=path, baud=baud, ids=f"1-{n}", rate_hz=0.0, method="fast_sync")
+    # 4 ms of USB latency in the timeouts: on a shared machine the emulator process can be
+    # descheduled that long, and a timeout then measures the scheduler, not the driver
+    opts = DynamixelOptions(
+        port=path, baud=baud, ids=f"1-{n}", rate_hz=0.0, method="fast_sync", latency_timer_ms=4.0
+    )
     drv = DynamixelDriver("bench", opts, MONOTONIC)
     drv.open()
     try:
@@ -123,23 +113,40 @@ def _sdk(path: str, n: int, baud: int, seconds: float) -> float:
 
 
 def run(quick: bool = False) -> dict[str, float | int]:
+    from benchmarks.core import python_reference_us
+
     seconds = 0.4 if quick else 2.0
     cases = CASES[2:3] if quick else CASES
     out: dict[str, Any] = {}
     for n, baud, tag in cases:
-        emu = _Emulator(n, baud)
+        emu = _emulator(n, baud)
         try:
-            hz, cpu = _ours(emu.path, n, baud, seconds)
-            sdk_hz = _sdk(emu.path, n, baud, seconds)
+            hz, cpu = _ours(str(emu.link), n, baud, seconds)
+            sdk_hz = _sdk(str(emu.link), n, baud, seconds)
         finally:
-            emu.close()
+            emu.stop()
         lim = limit_hz(n, baud)
         out[f"dxl_read_hz_n{n}_{tag}"] = round(hz, 1)
         out[f"dxl_limit_hz_n{n}_{tag}"] = round(lim, 1)
         out[f"dxl_ratio_n{n}_{tag}"] = round(hz / lim, 3)
         out[f"dxl_sdk_hz_n{n}_{tag}"] = round(sdk_hz, 1)
         if (n, tag) == (10, "4m"):
+            ref = python_reference_us()  # right after: the machine's load changes by the second
             out["dxl_cpu_us_per_cycle"] = round(cpu, 1)
+            out["dxl_python_ref_us"] = round(ref, 2)
+            out["dxl_cpu_per_ref"] = round(cpu / ref, 3)
+    for n, baud, tag in cases:
+        if n != 10:
+            continue
+        emu = _emulator(n, baud, process=False)
+        try:
+            hz, cpu = _ours(str(emu.link), n, baud, seconds)
+        finally:
+            emu.stop()
+        out[f"dxl_read_hz_n{n}_{tag}_inproc"] = round(hz, 1)
+        out[f"dxl_ratio_n{n}_{tag}_inproc"] = round(hz / limit_hz(n, baud), 3)
+        if tag == "4m":
+            out["dxl_cpu_us_per_cycle_inproc"] = round(cpu, 1)
     return out
 
 

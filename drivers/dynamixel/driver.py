@@ -474,9 +474,15 @@ class DynamixelDriver(DriverBase):
                 pass  # cut short: the line is already quiet (we waited the timeout)
             else:
                 link.drain(self._quiet_s())
-            for dxl_id in reply.ids:
-                if dxl_id not in seen:
-                    self._read_alone(self.servos[dxl_id], out)
+            rest = [i for i in reply.ids if i not in seen]
+            if not buf and rest:
+                if self._read_alone(self.servos[rest[0]], out):
+                    # not a word, yet the first servo answers alone: the reply was late
+                    # (a busy host), not a silent servo; the others are asked next cycle
+                    return
+                rest = rest[1:]
+            for dxl_id in rest:
+                self._read_alone(self.servos[dxl_id], out)
 
     def _cycle_chain(self, out: list[Sample]) -> None:
         link = self._link()

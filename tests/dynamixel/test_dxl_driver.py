@@ -98,23 +98,30 @@ def test_transient_faults_never_accept_a_wrong_value(kind: str, method: str) -> 
     assert not status[2]["stale"]
 
 
-def test_silent_servo_goes_stale_the_rest_keep_reading() -> None:
+@pytest.mark.parametrize("silent", [1, 2])  # the first servo starts a Fast Sync Read reply
+def test_silent_servo_goes_stale_the_rest_keep_reading(silent: int) -> None:
+    others = [i for i in (1, 2, 3, 4) if i != silent]
     with bus(ids="1-4") as mock:
         drv = driver(mock, retry_s=0.1)
         drv.open()
         try:
-            read_until(drv, lambda g: count(g, "waldo/2/position") >= 3)
-            mock.inject("silent", 2, count=None)
-            read_until(drv, lambda g: drv.servo_status()[2]["stale"])  # found out, leaves the group
-            got = read_until(
-                drv, lambda g: all(count(g, f"waldo/{i}/position") >= 40 for i in (1, 3, 4))
-            )
-            assert drv.servo_status()[2]["stale"]
-            assert "waldo/2/position" not in got
-            assert drv.health() == (Health.OK, "stale servos: [2]")
-            mock.clear(2)
+            read_until(drv, lambda g: count(g, f"waldo/{silent}/position") >= 3)
+            mock.inject("silent", silent, count=None)
             read_until(
-                drv, lambda g: "waldo/2/position" in g and not drv.servo_status()[2]["stale"]
+                drv, lambda g: drv.servo_status()[silent]["stale"]
+            )  # found out, leaves the group
+            got = read_until(
+                drv, lambda g: all(count(g, f"waldo/{i}/position") >= 40 for i in others)
+            )
+            assert drv.servo_status()[silent]["stale"]
+            assert f"waldo/{silent}/position" not in got
+            assert drv.health() == (Health.OK, f"stale servos: [{silent}]")
+            mock.clear(silent)
+            read_until(
+                drv,
+                lambda g: (
+                    f"waldo/{silent}/position" in g and not drv.servo_status()[silent]["stale"]
+                ),
             )
         finally:
             drv.close()

@@ -1,0 +1,32 @@
+"""Smoke test of ``benchmarks/dynamixel.py`` (quick mode): keys present and sane."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import dynamixel as bench
+
+
+def test_limit_is_the_fast_sync_read_wire_time() -> None:
+    # N = 10 at 4 Mbaud: (14 + 10) + (8 + 80) bytes × 10 bits = 280 µs, + 20 µs turnaround
+    assert bench.limit_hz(10, 4_000_000) == pytest.approx(1 / 300e-6)
+
+
+@pytest.mark.slow
+def test_quick_run_reports_every_key() -> None:
+    out = bench.run(quick=True)
+    for key in (
+        "dxl_read_hz_n10_4m",
+        "dxl_limit_hz_n10_4m",
+        "dxl_ratio_n10_4m",
+        "dxl_sdk_hz_n10_4m",
+        "dxl_cpu_us_per_cycle",
+        "dxl_cpu_per_ref",
+        "dxl_read_hz_n10_4m_inproc",
+        "dxl_cpu_us_per_cycle_inproc",
+    ):
+        assert out[key] > 0, key
+    assert out["dxl_ratio_n10_4m"] == pytest.approx(
+        out["dxl_read_hz_n10_4m"] / out["dxl_limit_hz_n10_4m"], rel=0.01
+    )
+    assert out["dxl_ratio_n10_4m"] < 1.05  # nothing reads faster than the wire
