@@ -70,8 +70,11 @@ def _ours(path: str, n: int, baud: int, seconds: float) -> tuple[float, float]:
     drv = DynamixelDriver("bench", opts, MONOTONIC)
     drv.open()
     try:
-        for _ in range(20):
-            drv.read(0.05)
+        # warm up until every servo is in the group (on a busy machine one may miss its
+        # PING at open and only join at the next probe)
+        warm, deadline = 0, time.perf_counter() + 5.0
+        while warm < 20 and time.perf_counter() < deadline:
+            warm += len(drv.read(0.05)) == n
         full = 0
         cycles = 0
         cpu0, t0 = time.thread_time(), time.perf_counter()
