@@ -214,6 +214,30 @@ class Mapping:
 
     def _stale(self, x: np.ndarray, stale: np.ndarray, now: float) -> None:
         """Hold, then ease to rest, the bindings whose inputs are stale (``x`` in place)."""
+        if not np.array_equal(stale, self.stale):
+            self._stale_changed(stale, now)
+        if not self._any_stale:
+            return
+        # smoothstep((age − hold) / ease) between the held value and rest
+        u, a = self._s_u, self._s_a
+        np.subtract(now, self._s_since, out=u)
+        u -= self._s_hold
+        u /= self._s_ease
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        np.multiply(u, 2.0, out=a)
+        np.subtract(3.0, a, out=a)
+        u *= u
+        u *= a
+        u *= self._s_delta
+        u += self._s_held
+        x[self._s_idx] = u
+        if len(self._s_rate):
+            # Keep integrators where the eased value is, so recovery is continuous.
+            self.rate_pos[self._s_rate] = x[self._s_rate_x]
+
+    def _stale_changed(self, stale: np.ndarray, now: float) -> None:
+        """The set of stale bindings changed: record since-when and what is held."""
         went_stale = stale & ~self.stale
         if went_stale.any():
             self.stale_since[went_stale] = now
@@ -221,16 +245,18 @@ class Mapping:
         self.stale_since[~stale] = math.nan
         self.stale = stale.copy()
         self._any_stale = bool(stale.any())
-        if not self._any_stale:
-            return
-        age = now - self.stale_since[stale]
-        u = stages.smoothstep((age - self.hold_s[stale]) / self.ease_s[stale])
-        held = self.held[stale]
-        x[stale] = held + (self.rest[stale] - held) * u
-        if len(self.rate_idx):
-            # Keep integrators where the eased value is, so recovery is continuous.
-            r_stale = stale[self.rate_idx]
-            self.rate_pos[r_stale] = x[self.rate_idx][r_stale]
+        # What the ease needs, gathered once per change rather than every tick.
+        idx = np.flatnonzero(stale)
+        self._s_idx = idx
+        self._s_since = self.stale_since[idx]
+        self._s_hold = self.hold_s[idx]
+        self._s_ease = self.ease_s[idx]
+        self._s_held = self.held[idx]
+        self._s_delta = self.rest[idx] - self._s_held
+        self._s_u = np.empty(len(idx))
+        self._s_a = np.empty(len(idx))
+        self._s_rate = np.flatnonzero(stale[self.rate_idx])
+        self._s_rate_x = self.rate_idx[self._s_rate]
 
 
 def _build_filters(bindings: Sequence[BindingConfig]) -> list[Filter]:
