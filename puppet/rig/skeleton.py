@@ -177,7 +177,9 @@ class Skeleton:
 
     def clamp(self, q: np.ndarray) -> None:
         """Enforce joint limits in place."""
-        np.clip(q, self.lower, self.upper, out=q)
+        # maximum/minimum with out=: np.clip's Python wrapper costs several µs a call
+        np.maximum(q, self.lower, out=q)
+        np.minimum(q, self.upper, out=q)
 
     def __repr__(self) -> str:
         return f"Skeleton({self.n_joints} joints, {self.n_dofs} dofs)"
