@@ -107,7 +107,7 @@ class DynamixelOptions:
     ids: str | tuple[int, ...] = opt("1", doc='servo IDs: "1-6,9" or [1, 2, 3]')
     model: str = opt("XM430-W350", doc='servo model, or "auto" (from PING)')
     read: tuple[str, ...] = opt(("position",), doc="any of position, velocity, current")
-    method: Literal["auto", "fast_sync", "sync", "bulk"] = opt("auto")
+    method: Literal["auto", "fast_sync", "sync", "fast_bulk", "bulk"] = opt("auto")
     mode: Literal["waldo", "monitor"] = opt("waldo", doc="waldo: torque off at open")
     joints: dict[str, JointCalibration] = opt(default_factory=dict, doc="per-ID calibration")  # noqa: RUF009
     rate_hz: float = opt(
@@ -316,12 +316,11 @@ class DynamixelDriver(DriverBase):
         models = {self.servos[i].model.name for i in found}
         method = o.method
         if method == "auto":
+            fast = all(self.servos[i].model.fast_read for i in found)
             if len(models) > 1:
-                method = "bulk"
-            elif all(self.servos[i].model.fast_read for i in found):
-                method = "fast_sync"
+                method = "fast_bulk" if fast else "bulk"
             else:
-                method = "sync"
+                method = "fast_sync" if fast else "sync"
         if method in ("fast_sync", "sync") and len(models) > 1:
             raise DriverError(
                 f"{self.name}: {method} needs one model on the bus, found {sorted(models)}"
@@ -356,17 +355,22 @@ class DynamixelDriver(DriverBase):
         if self.method == "fast_sync":
             self._fast = FastSyncReply(group, length)
             self._request = p.sync_read(start, length, group, fast=True)
-            self._fast_timeout = self._link().timeout_for(
-                len(self._request), self._fast.size, MAX_RETURN_DELAY_S
-            )
-            self._fast_wire = self._link().wire(len(self._request) + self._fast.size)
         elif self.method == "sync":
             self._chain = [(i, length) for i in group]
             self._request = p.sync_read(start, length, group)
+        elif self.method == "fast_bulk":
+            items = [(i, self.servos[i].decode[0], self.servos[i].decode[1]) for i in group]
+            self._fast = FastSyncReply(group, tuple(n for _, _, n in items))
+            self._request = p.bulk_read(items, fast=True)
         else:
             items = [(i, self.servos[i].decode[0], self.servos[i].decode[1]) for i in group]
             self._chain = [(i, n) for i, _, n in items]
             self._request = p.bulk_read(items)
+        if self._fast is not None:
+            self._fast_timeout = self._link().timeout_for(
+                len(self._request), self._fast.size, MAX_RETURN_DELAY_S
+            )
+            self._fast_wire = self._link().wire(len(self._request) + self._fast.size)
 
     def _link(self) -> Link:
         if self.link is None:
@@ -407,7 +411,7 @@ class DynamixelDriver(DriverBase):
         self.cycles += 1
         out: list[Sample] = []
         if self._group:
-            if self.method == "fast_sync":
+            if self._fast is not None:
                 self._cycle_fast(out)
             else:
                 self._cycle_chain(out)

@@ -198,21 +198,35 @@ class Link:
 
 
 class FastSyncReply:
-    """Validates Fast Sync Read replies for a fixed ID list and block length."""
+    """Validates Fast Sync (or Bulk) Read replies for a fixed ID list and block length(s).
 
-    def __init__(self, ids: tuple[int, ...], length: int) -> None:
+    ``length``: the data bytes of every servo (Fast Sync Read), or one per servo
+    (Fast Bulk Read).
+    """
+
+    def __init__(self, ids: tuple[int, ...], length: int | tuple[int, ...]) -> None:
+        lengths = (length,) * len(ids) if isinstance(length, int) else tuple(length)
+        if len(lengths) != len(ids):
+            raise ValueError(f"{len(lengths)} lengths for {len(ids)} servos")
         self.ids = ids
-        self.length = length
-        self.size = 8 + (length + 4) * len(ids)
+        self.lengths = lengths
+        self.length = lengths[0] if len(set(lengths)) == 1 else -1
+        self.size = 8 + sum(n + 4 for n in lengths)
         self.head = (
             p.HEADER + struct.pack("<BH", p.BROADCAST_ID, self.size - 7) + bytes((p.STATUS,))
         )
         self.error_bits = 0  # the error bytes of the last parse, OR-ed
         self._crc_head = p.crc16(self.head)
-        self._words = length % 2 == 0  # every boundary on an even offset: CRC two bytes a step
-        self._per = (length + 2) // 2  # words of ERR ID DATA per servo
-        # (id, first word) per segment: the header is 4 words, each segment per + 1 (its CRC)
-        self._segments = [(dxl_id, 4 + k * (self._per + 1)) for k, dxl_id in enumerate(ids)]
+        # every boundary on an even offset: CRC two bytes a step
+        self._words = all(n % 2 == 0 for n in lengths)
+        # (id, first word, words of ERR ID DATA) per segment; the header is 4 words and
+        # each segment is followed by its CRC word
+        self._segments: list[tuple[int, int, int]] = []
+        idx = 4
+        for dxl_id, n in zip(ids, lengths):
+            per = (n + 2) // 2
+            self._segments.append((dxl_id, idx, per))
+            idx += per + 1
         self._full = struct.Struct(f">{self.size // 2}H") if self._words else None
 
     def parse(self, buf: bytes) -> tuple[list[tuple[int, int, int]], int | None]:
@@ -239,8 +253,7 @@ class FastSyncReply:
                 words = struct.unpack_from(f">{n // 2}H", buf)
             nw = len(words)
             crc = self._crc_head
-            per = self._per
-            for k, (dxl_id, idx) in enumerate(self._segments):
+            for k, (dxl_id, idx, per) in enumerate(self._segments):
                 end = idx + per
                 if end >= nw:
                     self.error_bits = errors
@@ -261,10 +274,9 @@ class FastSyncReply:
                 good.append((dxl_id, err, off + 2))
         else:
             crc = self._crc_head
-            step = self.length + 4
             pos = 8
-            for k, dxl_id in enumerate(self.ids):
-                end = pos + step
+            for k, (dxl_id, length) in enumerate(zip(self.ids, self.lengths)):
+                end = pos + length + 4
                 if end > n:
                     self.error_bits = errors
                     return good, k

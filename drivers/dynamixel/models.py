@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,10 @@ XL320 = Model(
     profile_velocity=Item(32, 2, signed=False),
 )
 
-MODELS: dict[str, Model] = {m.name: m for m in (XM430_W350, XL320)}
+# The X-series' common control table; "Present Load" (0.1 % steps) where the XM has current.
+XL430_W250 = replace(XM430_W350, name="XL430-W250", number=1060, current_unit_a=0.001)
+
+MODELS: dict[str, Model] = {m.name: m for m in (XM430_W350, XL430_W250, XL320)}
 BY_NUMBER: dict[int, Model] = {m.number: m for m in MODELS.values()}
 
 HARDWARE_ERRORS = {

@@ -6,7 +6,7 @@ test oracle, so it must not share the driver's idea of where things live.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 
 @dataclass(frozen=True)
@@ -117,4 +117,13 @@ XL320 = ServoModel(
     },
 )
 
-MODELS: dict[str, ServoModel] = {m.name: m for m in (XM430_W350, XL320)}
+# Same control table as the XM430 (no current sensing: "Present Load" at 126), faster.
+XL430_W250 = replace(
+    XM430_W350,
+    name="XL430-W250",
+    number=1060,
+    max_rpm=57.0,
+    defaults={**XM430_W350.defaults, "model_number": 1060},
+)
+
+MODELS: dict[str, ServoModel] = {m.name: m for m in (XM430_W350, XL430_W250, XL320)}

@@ -13,7 +13,7 @@ from puppet.errors import ConfigError
 from puppet.types import Health
 
 
-@pytest.mark.parametrize("method", ["fast_sync", "sync", "bulk"])
+@pytest.mark.parametrize("method", ["fast_sync", "sync", "fast_bulk", "bulk"])
 def test_values_and_signed_conversion(method: str) -> None:
     with bus(ids="1-4") as mock:
         for i, ticks in zip(range(1, 5), [0, 2048, 4095, -1500]):
@@ -72,7 +72,7 @@ def test_waldo_mode_turns_torque_off() -> None:
 
 
 @pytest.mark.parametrize("kind", ["drop", "bad_crc", "bad_length"])
-@pytest.mark.parametrize("method", ["fast_sync", "sync"])
+@pytest.mark.parametrize("method", ["fast_sync", "sync", "fast_bulk"])
 def test_transient_faults_never_accept_a_wrong_value(kind: str, method: str) -> None:
     truth = {1: 1000.0, 2: 2100.0, 3: 3200.0}
     with bus(ids="1-3") as mock:
@@ -180,6 +180,23 @@ def test_mixed_models_use_bulk_read() -> None:
     assert got["waldo/2/position"][-1] == pytest.approx(
         (700 - 512) * 2 * math.pi / (1024 * 360 / 300)
     )
+
+
+def test_mixed_fast_models_use_fast_bulk_read() -> None:
+    with bus(ids="1-3", models={"2": "XL430-W250"}) as mock:
+        mock.servo(2).position = 1000.0
+        mock.servo(3).position = 3000.0
+        drv = driver(mock, read=("position", "velocity", "current"))
+        drv.open()
+        try:
+            assert drv.method == "fast_bulk"
+            assert drv.servo_status()[2]["model"] == "XL430-W250"
+            got = read_until(drv, lambda g: count(g, "waldo/3/position") >= 5)
+        finally:
+            drv.close()
+    assert got["waldo/2/position"][-1] == pytest.approx(ticks_to_rad(1000))
+    assert got["waldo/3/position"][-1] == pytest.approx(ticks_to_rad(3000))
+    assert len(got) == 9
 
 
 def test_options_are_validated() -> None:

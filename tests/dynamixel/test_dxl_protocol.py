@@ -83,3 +83,22 @@ def test_fast_sample_builder_makes_the_same_sample() -> None:
     assert type(built) is Sample and hash(built) == hash(
         Sample("waldo/1/position", 0.25, None, 12.5)
     )
+
+
+def test_fast_bulk_reply_with_mixed_lengths() -> None:
+    from mocks.dynamixel.bus import Bus
+
+    bus = Bus(1_000_000)
+    for i, model in ((1, "XM430-W350"), (2, "XL-320"), (3, "XM430-W350")):
+        bus.add(i, model)
+    items = [(1, 126, 10), (2, 37, 2), (3, 132, 4)]
+    pkt, _ = p.parse_one(p.bulk_read(items, fast=True))
+    assert pkt is not None
+    buf = bus.handle(0.0, pkt)[0].data
+    reply = FastSyncReply((1, 2, 3), (10, 2, 4))
+    good, bad = reply.parse(buf)
+    assert bad is None and [i for i, _, _ in good] == [1, 2, 3]
+    assert reply.parse(buf[:-1]) == ([(1, 0, good[0][2]), (2, 0, good[1][2])], 2)
+    spoiled = bytearray(buf)
+    spoiled[good[1][2]] ^= 0x01  # servo 2's data: its CRC and every later one fail
+    assert [i for i, _, _ in reply.parse(bytes(spoiled))[0]] == [1]
