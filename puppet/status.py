@@ -168,11 +168,10 @@ class StatusDisplay:
             )
         rows += ["", "\x1b[1mbindings\x1b[0m"]
         m = d.pipeline.mapping
+        stale = m.stale_flags()
         for i, name in enumerate(m.names[:16]):
-            flag = " \x1b[33mSTALE\x1b[0m" if m.stale[i] else ""
-            lo, hi = m.clamp_lo[i], m.clamp_hi[i]
-            if not (math.isfinite(lo) and math.isfinite(hi)):
-                lo, hi = min(m.out_min[i], m.out_max[i]), max(m.out_min[i], m.out_max[i])
+            flag = " \x1b[33mSTALE\x1b[0m" if stale[i] else ""
+            lo, hi = m.ranges[i]
             rows.append(f"  {name:<16} {m.out[i]:+9.2f}  {_bar(m.out[i], lo, hi)}{flag}")
         rows += self.extra_lines
         rows += ["", f"{KEYS_HELP}  Ctrl-C to stop"]

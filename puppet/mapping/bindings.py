@@ -43,6 +43,8 @@ class Mapping:
         n = len(bindings)
         self.n = n
         self.names = tuple(b.target for b in bindings)
+        self.ranges: tuple[tuple[float, float], ...] = tuple(_display_range(b) for b in bindings)
+        """Each binding's expected output range (user units), for displays."""
         order = sorted(range(n), key=lambda i: _KIND_RANK.get(bindings[i].smoothing.kind, 9))
         self._order = np.array(order, dtype=np.intp)  # internal slot → binding
         self._inv = np.argsort(self._order).astype(np.intp)  # binding → internal slot
@@ -154,6 +156,10 @@ class Mapping:
             np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi))
         )
 
+    def stale_flags(self) -> np.ndarray:
+        """Which bindings are holding or easing a stale input, in binding order."""
+        return self.stale[self._inv]
+
     def step(self, channels: np.ndarray, fresh: np.ndarray, now: float, dt: float) -> np.ndarray:
         """Map one frame; returns target values in internal units (a reused array)."""
         if self.n == 0:
@@ -257,6 +263,19 @@ class Mapping:
         self._s_a = np.empty(len(idx))
         self._s_rate = np.flatnonzero(stale[self.rate_idx])
         self._s_rate_x = self.rate_idx[self._s_rate]
+
+
+def _display_range(b: BindingConfig) -> tuple[float, float]:
+    if b.clamp:
+        return b.clamp
+    if b.rate and math.isfinite(b.rate.min) and math.isfinite(b.rate.max):
+        return (b.rate.min, b.rate.max)
+    if b.calibrate:
+        return (
+            min(b.calibrate.out_min, b.calibrate.out_max),
+            max(b.calibrate.out_min, b.calibrate.out_max),
+        )
+    return (-180.0, 180.0) if b.unit in ("", "deg") else (-math.pi, math.pi)
 
 
 def _build_filters(bindings: Sequence[BindingConfig]) -> list[Filter]:

@@ -20,7 +20,8 @@ def test_screen_and_line_show_devices_stats_and_bindings() -> None:
         line = display.line(1.0)
     finally:
         daemon.stop()
-    assert "sig" in screen and "ok" in screen and "head.y" in screen and "lateness" in screen
+    first = daemon.pipeline.mapping.names[0]
+    assert "sig" in screen and "ok" in screen and first in screen and "lateness" in screen
     assert "sig=ok" in line and "Hz" in line
 
 
@@ -37,3 +38,23 @@ def test_keys_post_record_and_marker_events() -> None:
     assert [e.kind for e in tick.events] == ["record.toggle", "marker"]
     assert quit_called == [1]
     assert daemon.pipeline.step(daemon.clock.now()).events == ()
+
+
+def test_stale_binding_is_flagged_in_binding_order(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from puppet.config import load as load_file
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "[[rig.joints]]\nname = 'r'\nkind = 'ball'\n"
+        "[[devices]]\nname = 's'\ndriver = 'signal'\n[devices.options]\n"
+        "channels = [{ name = 'a' }, { name = 'b' }]\nfaults = { silence = [[0.0, 100.0]] }\n"
+        "[[bindings]]\ntarget = 'r.x'\nchannel = 's/a'\nsmoothing = { kind = 'spring' }\n"
+        "[[bindings]]\ntarget = 'r.y'\nchannel = 's/b'\nclamp = [-10.0, 10.0]\n"
+    )
+    daemon = Daemon(load_file(path))
+    m = daemon.pipeline.mapping
+    assert m.ranges == ((-180.0, 180.0), (-10.0, 10.0))
+    daemon.pipeline.step(1.0)  # no sample ever arrived: both inputs stale
+    assert list(m.stale_flags()) == [True, True]
+    screen = StatusDisplay(daemon, mode="log", out=io.StringIO()).screen()
+    assert screen.count("STALE") == 2
