@@ -131,3 +131,13 @@ def test_config_is_frozen() -> None:
     cfg = load()
     with pytest.raises(AttributeError):
         cfg.daemon.rate_hz = 5  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml")),
+    ids=lambda p: p.name,
+)
+def test_every_shipped_config_is_valid(path: Path) -> None:
+    cfg = load(path)
+    assert cfg.skeleton().n_joints > 0 and cfg.devices
