@@ -230,6 +230,12 @@ class FabrikChain:
         self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
         self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
         self.rounds = rounds
+        # Per bone: hinges keep their plane (axis in the parent's frame), balls
+        # below the first bone keep the cone; fixed once the chain is known.
+        n_rot = [[d for d in kin.dofs[j] if d.rotation] for j in self.joints[:-1]]
+        self._hinges = [(i, r[0].axis) for i, r in enumerate(n_rot) if len(r) == 1]
+        for i, r in enumerate(n_rot):
+            self.fabrik.cone_cos[i] = self.cone_cos if len(r) == 3 and i > 0 else None
         self.limit_bound = False
         self.finish = DlsSolver(
             kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance,
@@ -293,15 +299,10 @@ class FabrikChain:
 
     def _points_from_pose(self) -> None:
         kin, fab = self.kin, self.fabrik
-        n = len(self.joints) - 1
         for i, j in enumerate(self.joints):
             fab.x[i], fab.y[i], fab.z[i] = kin.world(j)[1]
-            if i < n:
-                hinge = [d for d in kin.dofs[j] if d.rotation]
-                fab.hinge_axis[i] = (
-                    rot.apply(kin.base(j)[0], hinge[0].axis) if len(hinge) == 1 else None
-                )
-                fab.cone_cos[i] = self.cone_cos if len(hinge) == 3 and i > 0 else None
+        for i, axis in self._hinges:  # hinge axes turn with the bone above
+            fab.hinge_axis[i] = rot.apply(kin.base(self.joints[i])[0], axis)
 
     def _write_back(self) -> None:
         """Points → angles, root first, each bone turned the least way onto its point."""

@@ -191,6 +191,7 @@ def euler_to_mat(order: str, angles: tuple[float, ...]) -> Mat:
 _ORDER = {o: ("xyz".index(o[0]), "xyz".index(o[1]), "xyz".index(o[2])) for o in
           ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")}  # fmt: skip
 _TAU = 2.0 * math.pi
+_QUARTER_TURN_SQ = (0.5 * math.pi) ** 2
 
 
 def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) -> tuple[float, ...]:
@@ -214,11 +215,15 @@ def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) ->
         a1 = a + tau * round((na - a) / tau)
         b1 = b + tau * round((nb - b) / tau)
         c1 = c + tau * round((nc - c) / tau)
+        d1 = (a1 - na) ** 2 + (b1 - nb) ** 2 + (c1 - nc) ** 2
+        if d1 <= _QUARTER_TURN_SQ:
+            # Then every angle is within π/2 of near, and the other solution is
+            # at least π/2 away in both a and c: d2 ≥ π²/2 > d1.
+            return (a1, b1, c1)
         a2, b2, c2 = a + math.pi, math.pi - b, c + math.pi
         a2 += tau * round((na - a2) / tau)
         b2 += tau * round((nb - b2) / tau)
         c2 += tau * round((nc - c2) / tau)
-        d1 = (a1 - na) ** 2 + (b1 - nb) ** 2 + (c1 - nc) ** 2
         d2 = (a2 - na) ** 2 + (b2 - nb) ** 2 + (c2 - nc) ** 2
         return (a1, b1, c1) if d1 <= d2 else (a2, b2, c2)
     # Gimbal lock: only a ± c is determined; keep a where it was.

@@ -125,9 +125,20 @@ class _Item:
     warm: list[float] | None = None
     goal: _Goal | None = None
     extra: Sequence[_Goal] = ()
+    # What the last run read (see inputs()) and what it returned: an item whose
+    # inputs did not change since then is not solved again.
+    key: object = None
+    last: tuple[bool, float, int] = (True, 0.0, 0)
+    analytic = True  # one-shot solve: re-running on the same inputs gives the same pose
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         raise NotImplementedError
+
+    def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
+        """Everything the solve reads besides its own warm start: the frame it
+        hangs from and its goal (compared with ``==``, so tuples of floats)."""
+        g = self.goal
+        return kin.base(self.top), g.position if g is not None else None
 
 
 class _ChainItem(_Item):
@@ -186,6 +197,19 @@ class _ChainItem(_Item):
         if self.tip_orient is not None:
             moved.append(path[-1])
         self.dofs = sorted({d.index for j in moved for d in kin.dofs[j]})
+        # Iterative solvers that stopped short may get further on another tick.
+        self.analytic = spec.solver == "two_bone"
+
+    def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
+        goal, pole = self.goal, self.pole_goal
+        return (
+            kin.base(self.top),
+            goal.position,
+            goal.orientation,
+            [(g.position, g.orientation, g.active) for g in self.extra],
+            values[self.swivel_index] if self.swivel_index >= 0 else 0.0,
+            pole.evaluate(values, goal.stamp) or pole.position if pole is not None else None,
+        )
 
     @staticmethod
     def _dls_goal(g: _Goal) -> DlsGoal:
@@ -251,6 +275,11 @@ class _OrientItem(_Item):
         self.orient = Orient(kin, j)
         self.dofs = [d.index for d in kin.dofs[j] if d.rotation]
 
+    def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
+        if self.goal is not None:
+            return kin.base(self.top), self.goal.orientation
+        return kin.base(self.top), kin.world(self.source)
+
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         if self.goal is not None:
             if self.goal.orientation is None:
@@ -269,6 +298,9 @@ class _ParentItem(_Item):
         self.warm = None
         self.solver = Parent(kin, joint, source)
         self.dofs = [d.index for d in kin.dofs[joint]]
+
+    def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
+        return kin.base(self.top), kin.world(self.solver.source)
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         err = self.solver.solve()
@@ -367,7 +399,7 @@ class IkStage:
         """Forget warm starts and pins; coordinates back to their defaults."""
         np.copyto(self.values, self._defaults)
         for item in self.items:
-            item.warm = None
+            item.warm = item.key = None
         for g in self.goals.values():
             g.latched = None
         self._out = self._fk_ref = None
@@ -422,21 +454,33 @@ class IkStage:
                     continue
             for g in item.extra:
                 g.evaluate(values, stamp)
-            if item.warm is not None:  # warm start from this chain's last solution
-                for d, v in zip(dofs, item.warm):
+            warm = item.warm
+            if warm is not None and [q[d] for d in dofs] != warm:
+                for d, v in zip(dofs, warm):  # warm start from this chain's last solution
                     q[d] = v
                 kin.forget(item.top)
-            ok, err, it = item.run(values, deadline)
-            solved = [q[d] for d in dofs]
+            key = item.inputs(values, kin)  # reads nothing at or below its own joints
+            if warm is not None and key == item.key and (item.analytic or item.last[0]):
+                # Nothing it reads moved since last tick: its last solution stands.
+                ok, err, _ = item.last
+                it = 0
+                solved = warm
+            else:
+                ok, err, it = item.run(values, deadline)
+                solved = [q[d] for d in dofs]
+                item.key = key
+                item.last = ok, err, it
             if not math.isfinite(sum(solved)):  # give up this tick, start afresh
                 for d in dofs:
                     q[d] = fk[d]
-                item.warm = None
+                item.warm = item.key = None
                 ok, err = False, math.inf
+                kin.forget(item.top)
             else:
                 item.warm = solved
-                blend_into(q, fk, dofs, weight)
-            kin.forget(item.top)
+                if weight < 1.0:  # the cached transforms below are the unblended ones
+                    blend_into(q, fk, dofs, weight)
+                    kin.forget(item.top)
             reports.append(ChainReport(item.name, ok, err, it))
             all_ok = all_ok and ok
             if isinstance(item, _ChainItem):

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -61,3 +63,24 @@ def test_from_to_takes_u_onto_v(u: rot.Vec, v: rot.Vec) -> None:
     np.testing.assert_allclose(
         rot.apply(rot.from_to(u, rot.scale(u, -1.0)), u), rot.scale(u, -1.0), atol=1e-9
     )
+
+
+@given(st.sampled_from(ORDERS), angle, st.floats(-1.5, 1.5), angle,
+       st.tuples(st.floats(-7, 7), st.floats(-7, 7), st.floats(-7, 7)))  # fmt: skip
+def test_euler_picks_the_solution_nearest_near(
+    order: str, a: float, b: float, c: float, near: tuple[float, float, float]
+) -> None:
+    # The early return (first solution within a quarter turn) must agree with
+    # comparing both solutions and their wraps by brute force.
+    m = rot.euler_to_mat(order, (a, b, c))
+    got = rot.euler_from_mat(m, order, near)
+    first = rot.euler_from_mat(m, order)
+    second = (first[0] + math.pi, math.pi - first[1], first[2] + math.pi)
+    best = min(
+        (sum((x + 2 * math.pi * k - n) ** 2 for x, n, k in zip(sol, near, ks)), sol, ks)
+        for sol in (first, second)
+        for ks in itertools.product(range(-2, 3), repeat=3)
+    )
+    d_got = sum((x - n) ** 2 for x, n in zip(got, near))
+    assert d_got == pytest.approx(best[0], abs=1e-9)
+    np.testing.assert_allclose(as_np(rot.euler_to_mat(order, got)), as_np(m), atol=1e-9)

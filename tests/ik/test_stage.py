@@ -461,3 +461,39 @@ def test_stage_writes_only_its_items_dofs() -> None:
         assert report.failure == ""
         assert np.array_equal(pose.q[others], before[others]), k
         assert not np.array_equal(pose.q[written], before[written]) or k == 0
+
+
+def test_items_whose_inputs_did_not_move_are_not_solved_again() -> None:
+    # A still puppet: the second tick reuses every analytic item's last solution
+    # (0 iterations) and gives the same pose; moving the chest (the frame the
+    # arms hang from) re-solves the arms, which must still reach their goals.
+    from benchmarks.ik import full_rig_config
+    from puppet.config import from_dict
+
+    raw = full_rig_config()
+    for g in raw["ik"]["goals"]:
+        if g["name"] == "arm_l":
+            g["space"] = "world"  # the hand stays put in the world while the chest moves
+    cfg = from_dict(raw, Path("<test:full-rig>"))
+    sk = cfg.skeleton()
+    stage = build_ik(cfg.sections["ik"], sk)
+    pose = Pose(sk)
+    stage.values[stage.index("ik.arm_l.x")] = -0.05
+    first = stage.solve(pose, 0.001)
+    solved = pose.q.copy()
+    second = stage.solve(pose, 0.001)
+    its = {c.name: c.iterations for c in second.chains}
+    assert its["arm_l_ik"] == its["leg_l_ik"] == its["gaze"] == 0
+    assert np.array_equal(pose.q, solved)
+    assert [c.error for c in second.chains] == [c.error for c in first.chains]
+    hand = sk.index["arm_l_c"]
+    fk = ForwardKinematics(sk)
+    fk.compute(pose)
+    before = pose.world[hand, :3, 3].copy()
+    stage.values[stage.index("ik.chest.x")] = 0.04
+    third = stage.solve(pose, 0.001)
+    its = {c.name: c.iterations for c in third.chains}
+    assert its["spine"] > 0 and its["arm_l_ik"] == 1 and its["leg_l_ik"] == 0
+    fk.compute(pose)
+    after = pose.world[hand, :3, 3]
+    np.testing.assert_allclose(after, before, atol=2e-3)
