@@ -202,13 +202,15 @@ class _ChainItem(_Item):
 
     def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
         goal, pole = self.goal, self.pole_goal
+        if pole is not None:
+            pole.evaluate(values, goal.stamp)
         return (
             kin.base(self.top),
             goal.position,
             goal.orientation,
             [(g.position, g.orientation, g.active) for g in self.extra],
             values[self.swivel_index] if self.swivel_index >= 0 else 0.0,
-            pole.evaluate(values, goal.stamp) or pole.position if pole is not None else None,
+            pole.position if pole is not None else None,
         )
 
     @staticmethod
