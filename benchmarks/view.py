@@ -7,10 +7,13 @@ Keys (``puppet bench view --json``):
   finish (no read-back); ``view_triangles`` is the mesh's triangle count.
 * ``render_ms_p50`` / ``render_ms_p99`` — per-frame time of that run.
 * ``loop_lateness_us_p99_without_view`` / ``loop_lateness_us_p99_with_view``
-  — the demo daemon's loop lateness p99, first alone, then with the viewer
-  (its own process, offscreen 720p at its 60 fps cap, the demo mesh) drawing
-  the loop's mailbox; ``loop_lateness_ratio_with_view`` is their ratio (the
-  issue's bound: ≤ 1.2). Both are measured in the same run on the same machine.
+  — the demo daemon's loop lateness p99 in windows of equal length, alternately
+  without and with the viewer (its own process, offscreen 720p at its 60 fps
+  cap, the demo mesh) drawing the loop's mailbox, all on one daemon; each key
+  is the median over the windows of its side, and
+  ``loop_lateness_ratio_with_view`` their ratio (the issue's bound: ≤ 1.2).
+  ``loop_lateness_ratio_pair_min`` / ``_max`` are the lowest and highest ratio
+  of a pair of neighbouring windows: the spread on this machine.
 """
 
 from __future__ import annotations
@@ -61,33 +64,60 @@ def _fps(config: Any, frames: int) -> dict[str, float]:
     }
 
 
-def _lateness_p99(config: Any, seconds: float, with_view: bool, warmup: float) -> float:
+def _window_p99(daemon: Any, seconds: float) -> float:
+    """Loop lateness p99 (µs) over the next ``seconds``."""
+    lateness = daemon.loop.stats.lateness
+    start = lateness.n
+    time.sleep(seconds)
+    end = lateness.n
+    size = len(lateness.buf)
+    if end - start >= size:
+        values = lateness.buf
+    else:
+        values = np.take(lateness.buf, np.arange(start, end) % size)
+    return float(np.percentile(values, 99) * 1e6) if len(values) else float("nan")
+
+
+def _lateness_pairs(config: Any, seconds: float, pairs: int) -> tuple[list[float], list[float]]:
+    """One daemon; windows of the same length alternately without and with the viewer.
+
+    The viewer's window starts once the child has drawn its first frame (its
+    start-up, imports and shader compiles are not the steady cost) and the next
+    window without it starts after the child has gone; the order flips every
+    pair so a drift in the machine's load hits both sides alike.
+    """
     from puppet.daemon import Daemon
+    from puppet.view.proc import ViewerProcess
 
     daemon = Daemon(config)
     daemon.start()
-    stop = threading.Event()
-    viewer = None
+    without: list[float] = []
+    with_view: list[float] = []
     try:
-        if with_view:
-            from puppet.view.proc import ViewerProcess
-
-            viewer = ViewerProcess(daemon.mailbox, daemon.sink_context(),
-                                   stats=daemon.loop.stats.summary, mode="offscreen", size=SIZE)  # fmt: skip
-            thread = threading.Thread(target=viewer.run, args=(stop,), daemon=True)
-            thread.start()
-        time.sleep(warmup)  # mocks settle; the viewer process imports and compiles
-        lateness = daemon.loop.stats.lateness
-        start = lateness.n
-        time.sleep(seconds)
-        end = lateness.n
-        values = lateness.buf[start:end] if end <= len(lateness.buf) else lateness.values()
+        time.sleep(SETTLE_S)  # mocks settle
+        for k in range(pairs):
+            for viewing in (False, True) if k % 2 == 0 else (True, False):
+                if not viewing:
+                    without.append(_window_p99(daemon, seconds))
+                    continue
+                stop = threading.Event()
+                viewer = ViewerProcess(daemon.mailbox, daemon.sink_context(),
+                                       stats=daemon.loop.stats.summary, mode="offscreen",
+                                       size=SIZE)  # fmt: skip
+                thread = threading.Thread(target=viewer.run, args=(stop,), daemon=True)
+                thread.start()
+                viewer.ready.wait(30)
+                time.sleep(SETTLE_S)
+                with_view.append(_window_p99(daemon, seconds))
+                stop.set()
+                thread.join(10)
+                time.sleep(SETTLE_S)
     finally:
-        stop.set()
-        if viewer is not None:
-            thread.join(10)
         daemon.stop()
-    return float(np.percentile(values, 99) * 1e6) if len(values) else float("nan")
+    return without, with_view
+
+
+SETTLE_S = 0.5
 
 
 def run(quick: bool = False) -> dict[str, float | int]:
@@ -96,17 +126,17 @@ def run(quick: bool = False) -> dict[str, float | int]:
     config = load(DEMO)
     out: dict[str, float | int] = {}
     out.update(_fps(config, 10 if quick else 60))
-    # Alternate runs without and with the viewer so a change in the machine's load
-    # (other work on a shared host) hits both sides alike; report the medians.
-    seconds, warmup, reps = (1.5, 1.5, 1) if quick else (5.0, 2.0, 2)
-    without, with_view = [], []
-    for _ in range(reps):
-        without.append(_lateness_p99(config, seconds, False, 0.5))
-        with_view.append(_lateness_p99(config, seconds, True, warmup))
+    seconds, pairs = (1.5, 1) if quick else (3.0, 4)
+    without, with_view = _lateness_pairs(config, seconds, pairs)
     a, b = float(np.median(without)), float(np.median(with_view))
+    ratios = [w / o for o, w in zip(without, with_view, strict=True) if o > 0]
     out["loop_lateness_us_p99_without_view"] = round(a, 1)
     out["loop_lateness_us_p99_with_view"] = round(b, 1)
     out["loop_lateness_ratio_with_view"] = round(b / a, 2) if a > 0 else 0.0
+    # The spread: each pair's ratio (windows next to each other in time).
+    out["loop_lateness_ratio_pair_min"] = round(min(ratios), 2) if ratios else 0.0
+    out["loop_lateness_ratio_pair_max"] = round(max(ratios), 2) if ratios else 0.0
+    out["loop_lateness_pairs"] = len(ratios)
     return out
 
 

@@ -127,6 +127,7 @@ def window_loop(source: Any, init: Any) -> dict[str, float]:
             if fb_width > 0 and fb_height > 0:
                 viewer.draw(source.mailbox, (fb_width, fb_height), gl.screen)
                 glfw.swap_buffers(window)
+                source.frame_drawn()
             times.append(time.perf_counter() - now)
             frames += 1
             if init.max_frames is not None and frames >= init.max_frames:

@@ -3,9 +3,13 @@
 moderngl does not release the GIL inside GL calls, and a software rasteriser
 (Mesa llvmpipe) does vertex work inside the draw call: drawing on a thread of
 the daemon's process would stall the loop for whole milliseconds. So the
-window (or an offscreen renderer) runs in a spawned child process at lower CPU
-priority, and a feeder thread here sends it the latest tick — a few kB,
-pickled — at the frame rate. The loop itself only ever touches the mailbox.
+window (or an offscreen renderer) runs in a spawned child process at idle CPU
+priority. A feeder thread here copies the latest tick into a shared-memory
+block at the frame rate (``share.py``: a few ``np.copyto``, no pickling) and
+sends down the pipe only what changed: channel names, device health (ten
+times a second), events. The loop's figures for the HUD travel as their raw
+rings and are computed in the child. The loop itself only ever touches the
+mailbox.
 """
 
 from __future__ import annotations
@@ -21,10 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from puppet.loop import LoopStats
 from puppet.rig.skeleton import Skeleton
 from puppet.sink import Event, Mailbox, SinkContext, Tick
 from puppet.types import DeviceStatus
 from puppet.view.config import ViewSection
+from puppet.view.share import Layout, TickReader, TickWriter
 from puppet.view.viewer import view_section
 
 STATS_PERIOD_S = 0.1
@@ -45,32 +51,36 @@ class ViewInit:
 
 
 @dataclass
-class Payload:
-    """One tick as the child sees it."""
+class Update:
+    """What goes down the pipe besides the shared block: only what changed."""
 
-    tick: Tick
-    channel_names: tuple[str, ...] | None = None  # only when they changed
-    stats: dict[str, float] | None = None
+    layout: Layout | None = None  # a new shared block (the shapes changed)
+    channel_names: tuple[str, ...] | None = None
+    devices: tuple[DeviceStatus, ...] | None = None
+    stats: dict[str, float] | None = None  # only for a ``stats`` that is not a LoopStats'
     events: tuple[Event, ...] = field(default=())
 
 
-def _light_tick(tick: Tick) -> Tick:
-    return Tick(
-        tick.index,
-        tick.time,
-        np.zeros(0),  # q is not drawn
-        np.asarray(tick.world, dtype=np.float32).copy(),
-        np.asarray(tick.targets).copy(),
-        np.asarray(tick.channels).copy(),
-        np.asarray(tick.fresh).copy(),
-        tuple(DeviceStatus(*_status_fields(d)) for d in tick.devices),
-        (),
-    )
+EMPTY = Update()
+READY = "ready"  # the child's message after its first frame
+
+
+def _status_tuple(devices: Sequence[DeviceStatus]) -> tuple[DeviceStatus, ...]:
+    return tuple(DeviceStatus(*_status_fields(d)) for d in devices)
 
 
 def _status_fields(d: DeviceStatus) -> tuple[Any, ...]:
     return (d.name, d.driver, d.health, d.since, d.detail, d.samples, d.errors, d.reconnects,
             d.rate_hz)  # fmt: skip
+
+
+def _loop_stats(stats: Callable[[], Mapping[str, float]] | None) -> LoopStats | None:
+    """The LoopStats behind ``stats`` when it is one's ``summary`` (the daemon's): its
+    rings then travel through the shared block and the child computes the figures."""
+    owner = getattr(stats, "__self__", None)
+    if isinstance(owner, LoopStats) and len(owner.lateness.buf) == len(owner.work.buf):
+        return owner
+    return None
 
 
 class ViewerProcess:
@@ -100,6 +110,9 @@ class ViewerProcess:
         spawn = mp.get_context("spawn")
         self._conn, child_conn = spawn.Pipe()
         self.result: dict[str, float] = {}
+        self.ready = threading.Event()  # set once the child has drawn its first frame
+        self.loop_stats = _loop_stats(stats)
+        self.writer = TickWriter(len(self.loop_stats.lateness.buf) if self.loop_stats else 0)
         self.process = spawn.Process(
             target=_child_main, args=(child_conn, self.init), name="puppet-viewer", daemon=True
         )
@@ -108,34 +121,8 @@ class ViewerProcess:
         """Start the child, feed it until it exits or ``stop_event`` is set; returns its
         frame statistics. Closing the window sets ``stop_event``."""
         self.process.start()
-        names: tuple[str, ...] = ()
-        last_index = -1
-        next_stats = 0.0
-        period = 1.0 / self.fps
         try:
-            while not stop_event.is_set() and self.process.is_alive():
-                t0 = time.perf_counter()
-                tick = self.mailbox.get()
-                if tick is not None and tick.index != last_index:
-                    last_index = tick.index
-                    now_names = tuple(self.ctx.channel_names())
-                    payload = Payload(_light_tick(tick))
-                    if now_names != names:
-                        payload.channel_names = names = now_names
-                    if self.stats is not None and t0 >= next_stats:
-                        payload.stats = dict(self.stats())
-                        next_stats = t0 + STATS_PERIOD_S
-                    if self.events is not None:
-                        payload.events = tuple(self.events())
-                    elif tick.events:
-                        payload.events = tuple(tick.events)
-                    try:
-                        self._conn.send(payload)
-                    except (BrokenPipeError, OSError):
-                        break
-                if self._conn.poll() and not self._receive():
-                    break  # the child hung up
-                time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+            self._feed(stop_event)
         finally:
             with contextlib.suppress(BrokenPipeError, OSError):
                 self._conn.send(None)
@@ -144,9 +131,52 @@ class ViewerProcess:
                 pass
             if self.process.is_alive():
                 self.process.terminate()
+            self.writer.close()
         if self.result.get("closed_by_user"):
             stop_event.set()  # closing the window ends the run
         return self.result
+
+    def _feed(self, stop_event: threading.Event) -> None:
+        """Per frame: a few copies into the shared block; the pipe only carries changes."""
+        names: tuple[str, ...] = ()
+        devices: Sequence[DeviceStatus] | None = None
+        last_index = -1
+        next_stats = 0.0
+        period = 1.0 / self.fps
+        loop_stats = self.loop_stats
+        while not stop_event.is_set() and self.process.is_alive():
+            t0 = time.perf_counter()
+            tick = self.mailbox.get()
+            if tick is not None and tick.index != last_index:
+                last_index = tick.index
+                stats_due = t0 >= next_stats
+                if stats_due:
+                    next_stats = t0 + STATS_PERIOD_S
+                layout = self.writer.write(
+                    tick.index, tick.time, tick.world, tick.targets, tick.channels, tick.fresh,
+                    loop_stats if stats_due else None,
+                )  # fmt: skip
+                update = Update(layout)
+                now_names = tuple(self.ctx.channel_names())
+                if now_names != names:
+                    update.channel_names = names = now_names
+                if tick.devices is not devices:  # the daemon replaces the tuple on change
+                    devices = tick.devices
+                    update.devices = _status_tuple(devices)
+                if stats_due and loop_stats is None and self.stats is not None:
+                    update.stats = dict(self.stats())
+                if self.events is not None:
+                    update.events = tuple(self.events())
+                elif tick.events:
+                    update.events = tuple(tick.events)
+                if update != EMPTY:
+                    try:
+                        self._conn.send(update)
+                    except (BrokenPipeError, OSError):
+                        break
+            if self._conn.poll() and not self._receive():
+                break  # the child hung up
+            time.sleep(max(0.0, period - (time.perf_counter() - t0)))
 
     def _receive(self) -> bool:
         """Read one message from the child; False once it has hung up."""
@@ -156,19 +186,26 @@ class ViewerProcess:
             return False
         if isinstance(msg, dict):
             self.result = msg
+        elif msg == READY:
+            self.ready.set()
         return True
 
 
 class _ChildSource:
-    """The child's view of the parent: a local mailbox plus names and stats."""
+    """The child's view of the parent: the shared block read into a local mailbox,
+    plus names, device health, stats and events from the pipe."""
 
     def __init__(self, conn: Any) -> None:
         self.conn = conn
         self.mailbox = Mailbox()
         self.names: tuple[str, ...] = ()
+        self.devices: tuple[DeviceStatus, ...] = ()
         self.stats: dict[str, float] = {}
         self.events: list[Event] = []
         self.closed = False
+        self.reader: TickReader | None = None
+        self._next_stats = 0.0
+        self._told_ready = False
 
     def drain(self) -> None:
         while not self.closed and self.conn.poll():
@@ -180,16 +217,58 @@ class _ChildSource:
             if msg is None:
                 self.closed = True
                 return
-            if msg.channel_names is not None:
-                self.names = msg.channel_names
-            if msg.stats is not None:
-                self.stats = msg.stats
-            self.events.extend(msg.events)
-            self.mailbox.put(msg.tick)
+            self._apply(msg)
+        self._read_block()
+
+    def _apply(self, msg: Update) -> None:
+        if msg.layout is not None:
+            self._attach(msg.layout)
+        if msg.channel_names is not None:
+            self.names = msg.channel_names
+        if msg.devices is not None:
+            self.devices = msg.devices
+        if msg.stats is not None:
+            self.stats = msg.stats
+        self.events.extend(msg.events)
+
+    def _attach(self, layout: Layout) -> None:
+        try:
+            reader = TickReader(layout)
+        except FileNotFoundError:
+            return  # already replaced by a newer block; its layout follows in the pipe
+        if self.reader is not None:
+            self.reader.close()
+        self.reader = reader
+
+    def _read_block(self) -> None:
+        if self.reader is None:
+            return
+        now = time.perf_counter()
+        shared = self.reader.read(with_stats=now >= self._next_stats)
+        if shared is None:
+            return
+        if shared.stats is not None:
+            self.stats = shared.stats.summary()
+            self._next_stats = now + STATS_PERIOD_S
+        tick = Tick(shared.index, shared.time, np.zeros(0), shared.world, shared.targets,
+                    shared.channels, shared.fresh, self.devices)  # fmt: skip
+        self.mailbox.put(tick)
 
     def take_events(self) -> list[Event]:
         out, self.events = self.events, []
         return out
+
+    def frame_drawn(self) -> None:
+        """Tell the parent once that frames are being drawn (benchmarks wait for it)."""
+        if not self._told_ready:
+            self._told_ready = True
+            with contextlib.suppress(BrokenPipeError, OSError):
+                self.conn.send(READY)
+
+    def close(self) -> None:
+        if self.reader is not None:
+            self.reader.close()
+            self.reader = None
 
 
 def _yield_cpu() -> None:
@@ -215,6 +294,7 @@ def _child_main(conn: Any, init: ViewInit) -> None:
         from puppet.view.app import window_loop
 
         result = window_loop(source, init)
+    source.close()
     with contextlib.suppress(BrokenPipeError, OSError):
         conn.send(result)
 
@@ -242,6 +322,7 @@ def _offscreen(source: _ChildSource, init: ViewInit) -> dict[str, float]:
         viewer.feed_events(source.take_events())
         viewer.draw(source.mailbox, size, fbo)
         gl.finish()
+        source.frame_drawn()
         times.append(time.perf_counter() - t0)
         frames += 1
         if init.max_frames is not None and frames >= init.max_frames:
