@@ -140,6 +140,24 @@ class StatusDisplay:
             f"late p99 {s['lateness_us_p99']:.0f}µs overruns {s['overruns']} | {devs} | {moved}"
         )
 
+    def _key_channel_rows(self) -> list[str]:
+        """Raw values of the channels named in ``[daemon] key_channels``."""
+        d = self.daemon
+        wanted = d.config.daemon.key_channels
+        tick = d.mailbox.get()
+        if not wanted or tick is None:
+            return []
+        names = d.channels.names()
+        rows = ["", "\x1b[1mchannels\x1b[0m"]
+        for name in wanted:
+            i = names.index(name) if name in names else -1
+            if 0 <= i < len(tick.channels):
+                state = "" if tick.fresh[i] else " \x1b[33mSTALE\x1b[0m"
+                rows.append(f"  {name:<32} {tick.channels[i]:+12.4f}{state}")
+            else:
+                rows.append(f"  {name:<32} {'—':>12} (no data yet)")
+        return rows
+
     def screen(self) -> str:
         d = self.daemon
         width = shutil.get_terminal_size((100, 30)).columns
@@ -173,6 +191,7 @@ class StatusDisplay:
             flag = " \x1b[33mSTALE\x1b[0m" if stale[i] else ""
             lo, hi = m.ranges[i]
             rows.append(f"  {name:<16} {m.out[i]:+9.2f}  {_bar(m.out[i], lo, hi)}{flag}")
+        rows += self._key_channel_rows()
         rows += self.extra_lines
         rows += ["", f"{KEYS_HELP}  Ctrl-C to stop"]
         return "\n".join(r[: width + 12] + "\x1b[K" for r in rows)

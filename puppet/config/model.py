@@ -20,7 +20,7 @@ class DaemonConfig:
     spin_s: float = opt(
         0.0002, min=0.0, max=0.01, doc="busy-wait before each tick (sleep-then-spin)"
     )
-    key_channels: tuple[str, ...] = ()  # shown in the status display; empty = the bound ones
+    key_channels: tuple[str, ...] = ()  # raw channels the status display shows beside the bindings
 
 
 @dataclass(frozen=True)

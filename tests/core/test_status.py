@@ -23,6 +23,8 @@ def test_screen_and_line_show_devices_stats_and_bindings() -> None:
     first = daemon.pipeline.mapping.names[0]
     assert "sig" in screen and "ok" in screen and first in screen and "lateness" in screen
     assert "sig=ok" in line and "Hz" in line
+    for name in daemon.config.daemon.key_channels:  # raw key channels listed with their values
+        assert name in screen
 
 
 def test_keys_post_record_and_marker_events() -> None:
