@@ -80,10 +80,13 @@ class LookAt:
         turn = rot.from_to(self.rest_aim, want)
         if w < 1.0 or rot.dot(self.rest_aim, want) < self._cos_max:  # partway or capped
             turn = _turn_partway(turn, w, self.max_angle)
-        kin.set_local_rotation(self.joint, rot.mul(turn, self.rest_local), kin.q)
+        exact = kin.set_local_rotation(self.joint, rot.mul(turn, self.rest_local), kin.q)
         kin.forget(self.joint)
-        got = rot.apply(kin.world(self.joint)[0], self.aim)
-        self.error = math.acos(max(-1.0, min(1.0, rot.dot(got, rot.normalize(to)))))
+        if exact:  # within limits the aim is turn · rest_aim, in the parent's frame
+            c = rot.dot(rot.apply(turn, self.rest_aim), want)
+        else:
+            c = rot.dot(rot.apply(kin.world(self.joint)[0], self.aim), rot.normalize(to))
+        self.error = math.acos(max(-1.0, min(1.0, c)))
         return self.error
 
 

@@ -17,6 +17,7 @@ from puppet.ik.rot import IDENTITY, ZERO, Mat, Vec
 from puppet.rig.skeleton import DofKind, Skeleton
 
 GENERAL = 3  # axis id of a hinge about a non-principal axis
+_LOCKED = 1.0 - 1e-6  # |R entry| past which an Euler decomposition is not trusted exact
 
 
 class Dof:
@@ -67,6 +68,11 @@ class RigKinematics:
             ids = [d.axis_id for d in rots]
             ball = len(rots) == 3 and GENERAL not in ids and len(set(ids)) == 3
             self._rot_layout.append((rots, "".join("xyz"[i] for i in ids) if ball else ""))
+        # Per ball joint: the entry of R whose magnitude nears 1 at gimbal lock, where
+        # the Euler angles only approximate R (set_local_rotation then reports False).
+        self._gimbal_entry: list[int] = [
+            rot.gimbal_entry(order) if order else -1 for _, order in self._rot_layout
+        ]
         # compose()'s per-joint steps as plain tuples (no attribute lookups per tick):
         # translations (q index, axis x, y, z), rotations (q index, axis id, axis).
         self._steps: list[
@@ -172,33 +178,39 @@ class RigKinematics:
     def local_rotation(self, joint: int, q: Sequence[float]) -> Mat:
         return self.compose(joint, IDENTITY, ZERO, q)[0]
 
-    def set_local_rotation(self, joint: int, r: Mat, q: list[float]) -> None:
+    def set_local_rotation(self, joint: int, r: Mat, q: list[float]) -> bool:
         """Write the rotation dofs of ``joint`` so its local rotation approximates ``r``.
 
         Ball joints take the Euler angles nearest their current values; a hinge
         takes the twist of ``r`` about its axis. Limits are always enforced.
+        Returns True when the local rotation is now ``r`` itself (a ball joint
+        within its limits), so callers may use ``R_parent · r`` instead of
+        composing the joint again.
         """
         rots, order = self._rot_layout[joint]
         if not rots:
-            return
+            return False
         if order:
             a, b, c = rots
             ia, ib, ic = a.index, b.index, c.index
             x, y, z = rot.euler_from_mat(r, order, (q[ia], q[ib], q[ic]))
-            q[ia] = a.lower if x < a.lower else a.upper if x > a.upper else x
-            q[ib] = b.lower if y < b.lower else b.upper if y > b.upper else y
-            q[ic] = c.lower if z < c.lower else c.upper if z > c.upper else z
-            return
+            qa = a.lower if x < a.lower else a.upper if x > a.upper else x
+            qb = b.lower if y < b.lower else b.upper if y > b.upper else y
+            qc = c.lower if z < c.lower else c.upper if z > c.upper else z
+            q[ia], q[ib], q[ic] = qa, qb, qc
+            # False for NaN too
+            return qa == x and qb == y and qc == z and abs(r[self._gimbal_entry[joint]]) < _LOCKED
         if len(rots) == 1:
             d = rots[0]
             q[d.index] = min(max(hinge_angle(r, d.axis, q[d.index]), d.lower), d.upper)
-            return
+            return False
         # Unusual layouts: give each axis its twist in turn (approximate).
         rest = r
         for d in rots:
             angle = min(max(hinge_angle(rest, d.axis, q[d.index]), d.lower), d.upper)
             q[d.index] = angle
             rest = rot.mul(rot.axis_angle(d.axis, -angle), rest)
+        return False
 
 
 def hinge_angle(r: Mat, axis: Vec, near: float) -> float:

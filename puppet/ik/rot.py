@@ -194,6 +194,12 @@ _TAU = 2.0 * math.pi
 _QUARTER_TURN_SQ = (0.5 * math.pi) ** 2
 
 
+def gimbal_entry(order: str) -> int:
+    """Index into ``R`` of the sine of the middle Euler angle (±1 at gimbal lock)."""
+    i, _, k = _ORDER[order]
+    return 3 * i + k
+
+
 def euler_from_mat(r: Mat, order: str, near: tuple[float, ...] | None = None) -> tuple[float, ...]:
     """Angles (a, b, c) with ``R = R_order[0](a) · R_order[1](b) · R_order[2](c)``.
 

@@ -208,10 +208,11 @@ class TwoBoneChain:
             a1 * x0 + b1 * y0 + c1 * z0, a1 * x1 + b1 * y1 + c1 * z1, a1 * x2 + b1 * y2 + c1 * z2,
             a2 * x0 + b2 * y0 + c2 * z0, a2 * x1 + b2 * y1 + c2 * z1, a2 * x2 + b2 * y2 + c2 * z2,
         )  # fmt: skip
-        kin.set_local_rotation(self.root, r_local, q)
+        exact = kin.set_local_rotation(self.root, r_local, q)
         kin.forget(self.root)
         # Where the tip landed (limits may have held the root): root frame · v.
-        r_root, _ = kin.compose(self.root, r_pp, p_pp, q)
+        # Within limits the root's local rotation is r_local itself.
+        r_root = rot.mul(r_pp, r_local) if exact else kin.compose(self.root, r_pp, p_pp, q)[0]
         kin.put(self.root, (r_root, p_root))
         reached = rot.add(p_root, rot.apply(r_root, v))
         self.error = rot.norm(rot.sub(reached, target))
