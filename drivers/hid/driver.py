@@ -18,6 +18,7 @@ hidraw node keeps its channels.
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -66,6 +67,9 @@ class HidOptions:
     descriptor: Path | None = None  # descriptor file, when the backend cannot read it
     repeat_s: float = opt(0.1, min=0.0, doc="re-send held values after this much silence (0: off)")
     max_reports_per_read: int = opt(64, min=1, doc="queued reports drained per read")
+    changes_only: bool = opt(
+        True, doc="between full sends every repeat_s, send only values that changed (repeat_s > 0)"
+    )
 
     def check(self, where: Where) -> None:
         if self.profile not in ("auto", "none", *PROFILES):
@@ -152,6 +156,7 @@ class HidDriver(DriverBase):
         self._held: dict[int, tuple[tuple[str, ...], Sequence[float]]] = {}
         self._channels: list[ChannelSpec] = []
         self._last_emit = 0.0
+        self._last_full: dict[int, float] = {}  # per report id: when every value was last sent
         self._read_len = 0
         self.bound: dict[str, Any] | None = None  # enumeration info of the bound device
         self.profile: Profile | None = None
@@ -230,6 +235,7 @@ class HidDriver(DriverBase):
         self._dev = dev
         self.bound = dict(info)
         self._held.clear()
+        self._last_full.clear()
         self._last_emit = self.clock.now()
         super().open()
 
@@ -329,8 +335,23 @@ class HidDriver(DriverBase):
         plan = self._plans[rid]
         ids = self._ids[rid]
         values = plan.values(raw, decoder)
+        held = self._held.get(rid)
         self._held[rid] = (ids, values)
-        out.extend([Sample(c, v, None, now) for c, v in zip(ids, values)])
+        repeat = self.options.repeat_s
+        if (
+            held is None
+            or not self.options.changes_only
+            or repeat <= 0
+            or now - self._last_full.get(rid, -math.inf) >= repeat
+        ):
+            self._last_full[rid] = now
+            out.extend([Sample(c, v, None, now) for c, v in zip(ids, values)])
+            return
+        # Most of a gamepad's values sit still between reports: sending only
+        # the moved ones keeps this thread's hold on the GIL short, and the
+        # full send every repeat_s keeps the still ones fresh (stale after 3x).
+        before = held[1]
+        out.extend([Sample(c, v, None, now) for c, v, b in zip(ids, values, before) if v != b])
 
     def _repeat(self, now: float) -> list[Sample]:
         # HID devices may report only on change: silence means "unchanged", so

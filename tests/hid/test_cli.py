@@ -118,4 +118,5 @@ def test_gamepad_config_runs_the_daemon(repo):
 
     stats = Daemon.from_file(str(repo / "configs" / "gamepad.toml")).run(1.5)
     (pad,) = stats["devices"]
-    assert pad["name"] == "pad0" and pad["health"] == "ok" and pad["samples"] > 1000
+    # moved values at 250 Hz plus every channel every repeat_s (0.1 s): > 15 x 20
+    assert pad["name"] == "pad0" and pad["health"] == "ok" and pad["samples"] > 300

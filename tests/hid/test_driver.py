@@ -190,3 +190,33 @@ def test_mock_path_through_mockhub():
     finally:
         mock.stop()
         mockhub.withdraw("padhub")
+
+
+def test_between_full_sends_only_moved_values_are_sent():
+    backend, ds4, *_ = _backend()
+    clock = ManualClock()
+    d = _driver(backend, clock, vid=0x054C, pid=0x09CC, repeat_s=0.1)
+    d.open()
+    n = len(d.read(0.01) or [])  # nothing queued yet
+    ds4.push(_ds4_report(d, left_x=0.5))
+    full = d.read(0.01)
+    assert n == 0 and len(full) > 10  # the first report sends everything
+    ds4.push(_ds4_report(d, left_x=-0.5))
+    moved = d.read(0.01)
+    assert [s.channel for s in moved] == ["pad0/left_x"] and moved[0].value < 0
+    ds4.push(_ds4_report(d, left_x=-0.5))
+    assert d.read(0.01) == []  # nothing moved
+    clock.advance(0.1)
+    ds4.push(_ds4_report(d, left_x=-0.5))
+    again = {s.channel: s.value for s in d.read(0.01)}
+    assert set(again) == {s.channel for s in full} and again["pad0/left_x"] < 0
+
+
+def test_changes_only_off_sends_every_value_of_every_report():
+    backend, ds4, *_ = _backend()
+    d = _driver(backend, vid=0x054C, pid=0x09CC, changes_only=False)
+    d.open()
+    for x in (0.5, 0.5):
+        ds4.push(_ds4_report(d, left_x=x))
+    samples = d.read(0.05)
+    assert len(samples) == 2 * len({s.channel for s in samples})
