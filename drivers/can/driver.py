@@ -5,7 +5,7 @@ messages (cantools), inline TOML layouts, CANopen TPDOs (canopen + EDS).
 Channel ids are ``<device>/<message>/<signal>``.
 
 Faults: error frames are counted; error-passive and bus-off report
-``fault``; bus-off and a failed Notifier re-create the bus, at most
+``fault``; bus-off and a failed recv (or Notifier) re-create the bus, at most
 ``max_bus_restarts`` times per ``restart_window_s`` before raising
 :class:`DeviceFault`. A message missing for ``stale_cycles`` cycles makes the
 device ``stale`` (named in the detail); gaps in a counter signal count drops.
@@ -127,7 +127,7 @@ class CanDriver(DriverBase):
         opts = self.options
         channel = mockhub.resolve(opts.channel)
         try:
-            return BusLink.connect(opts.interface, channel, opts.bitrate, opts.bus)
+            return BusLink.connect(opts.interface, channel, opts.bitrate, opts.bus, opts.reader)
         except (OSError, ValueError, ImportError) as exc:
             raise DriverError(
                 f"{self.name}: cannot open {opts.interface} {channel}: {exc}"

@@ -1,8 +1,14 @@
-"""One python-can bus plus the Notifier thread that drains it into a queue.
+"""One python-can bus, read by the driver's own thread or by a Notifier.
 
-The Notifier gets a listener with ``on_error``: without one its thread dies
-silently on the first exception (REFERENCE.md, CAN). Here an error is
-recorded, the driver's reader sees ``failed`` and re-creates the link.
+``reader = "direct"`` (the default): the pump's thread calls ``bus.recv``
+itself, so each frame wakes one thread instead of two (the Notifier's, then
+the pump's through a queue): less GIL traffic beside the loop. A failing
+``recv`` is recorded like the Notifier's ``on_error`` below.
+
+``reader = "notifier"``: a Notifier drains the bus into a queue. It gets a
+listener with ``on_error``: without one its thread dies silently on the first
+exception (REFERENCE.md, CAN). Either way an error is recorded, the driver's
+reader sees ``failed`` and re-creates the link.
 """
 
 from __future__ import annotations
@@ -43,28 +49,37 @@ class _QueueListener:
 
 
 class BusLink:
-    def __init__(self, bus: Any) -> None:
+    def __init__(self, bus: Any, reader: str = "direct") -> None:
         import can
 
         self.bus = bus
         self.frames: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.failed = threading.Event()
         self.failure: Exception | None = None
-        self._notifier = can.Notifier(bus, [_QueueListener(self)], timeout=NOTIFIER_TIMEOUT_S)
+        self._notifier: Any = None
+        if reader == "notifier":
+            self._notifier = can.Notifier(bus, [_QueueListener(self)], timeout=NOTIFIER_TIMEOUT_S)
 
     @classmethod
     def connect(
-        cls, interface: str, channel: Any, bitrate: int | None, extra: Mapping[str, Any]
+        cls,
+        interface: str,
+        channel: Any,
+        bitrate: int | None,
+        extra: Mapping[str, Any],
+        reader: str = "direct",
     ) -> BusLink:
         import can
 
         kwargs = dict(extra)
         if bitrate is not None:
             kwargs["bitrate"] = bitrate
-        return cls(can.Bus(interface=interface, channel=channel, **kwargs))
+        return cls(can.Bus(interface=interface, channel=channel, **kwargs), reader)
 
     def drain(self, timeout: float) -> list[Any]:
         """Frames received so far, waiting up to ``timeout`` for the first."""
+        if self._notifier is None:
+            return self._recv(timeout)
         try:
             first = self.frames.get(timeout=max(timeout, 0.0))
         except queue.Empty:
@@ -78,12 +93,30 @@ class BusLink:
             pass
         return out
 
+    def _recv(self, timeout: float) -> list[Any]:
+        if self.failed.is_set():
+            return []
+        recv = self.bus.recv
+        try:
+            first = recv(max(timeout, 0.0))
+            if first is None:
+                return []
+            out = [first]
+            while len(out) < MAX_BATCH and (msg := recv(0)) is not None:
+                out.append(msg)
+        except Exception as exc:  # as the Notifier's on_error: the driver re-creates the link
+            self.failure = exc
+            self.failed.set()
+            return []
+        return out
+
     def send(self, msg: Any) -> None:
         self.bus.send(msg, timeout=0.1)
 
     def close(self) -> None:
         try:
-            self._notifier.stop(timeout=1.0)
+            if self._notifier is not None:
+                self._notifier.stop(timeout=1.0)
         finally:
             # A bus that failed may fail again on shutdown.
             with contextlib.suppress(Exception):

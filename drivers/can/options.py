@@ -90,6 +90,9 @@ class CanOptions:
     max_bus_restarts: int = opt(5, min=0, doc="bus re-creations allowed per restart_window_s")
     restart_window_s: float = opt(30.0, min=0.1)
     error_hold_s: float = opt(1.0, min=0.0, doc="fault reported this long after an error frame")
+    reader: Literal["direct", "notifier"] = opt(
+        "direct", doc="who calls recv: the device's reader thread, or a python-can Notifier"
+    )
     timestamps: Literal["interface", "receive"] = opt(
         "interface", doc="device_time from the interface's timestamp, or none"
     )

@@ -90,3 +90,18 @@ def test_daemon_runs_the_example_config(repo: Path, config: str, device: str) ->
     status = {d["name"]: d for d in summary["devices"]}[device]
     assert status["health"] == "ok", status
     assert status["samples"] > 100 and status["errors"] == 0
+
+
+@pytest.mark.parametrize("reader", ["direct", "notifier"])
+def test_both_readers_deliver_every_frame_in_order(can_mock: Any, reader: str) -> None:
+    mock: CanNodeMock = can_mock(transport="virtual", imu_rate_hz=500, encoders=3)
+    driver = make_driver(imu_table(mock, reader=reader))
+    driver.open()
+    try:
+        got = collect(driver, 0.5)
+        frames, drops = driver.frames, driver.drops
+        assert (driver._link._notifier is None) == (reader == "direct")  # type: ignore[union-attr]
+    finally:
+        driver.close()
+    assert "imu/imu_orientation/pitch" in got and "imu/encoders_a/enc2" in got
+    assert frames > 100 and drops == 0  # the counter signals see no gap either way
