@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from puppet.ik import rot
 from puppet.ik.dls import DlsGoal, DlsSolver
 from puppet.ik.kin import RigKinematics
-from puppet.ik.rot import Vec
+from puppet.ik.rot import Mat, Vec
 
 
 class Fabrik:
@@ -237,6 +237,10 @@ class FabrikChain:
         for i, r in enumerate(n_rot):
             self.fabrik.cone_cos[i] = self.cone_cos if len(r) == 3 and i > 0 else None
         self.limit_bound = False
+        # Per bone: its rotation dofs' q indices, and the local rotation last
+        # written with the values it was written from (reused while they hold).
+        self._rot_dofs = [[d.index for d in r] for r in n_rot]
+        self._local: list[tuple[list[float], Mat] | None] = [None] * len(n_rot)
         self.finish = DlsSolver(
             kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance,
             max_iterations=max_iterations, fixed={joints[-1]},
@@ -305,22 +309,40 @@ class FabrikChain:
             fab.hinge_axis[i] = rot.apply(kin.base(self.joints[i])[0], axis)
 
     def _write_back(self) -> None:
-        """Points → angles, root first, each bone turned the least way onto its point."""
+        """Points → angles, root first, each bone turned the least way onto its point.
+
+        Worked in each joint's parent frame: the turn applies to the joint's
+        local rotation as it stood, so the old pose is not composed again, and
+        a ball joint left within its limits takes the turned rotation as is.
+        """
         kin, q, fab = self.kin, self.kin.q, self.fabrik
         joints = self.joints
         kin.forget(joints[0])
         r_parent, p_parent = kin.base(joints[0])
+        apply, apply_t, normalize, mul = rot.apply, rot.apply_t, rot.normalize, rot.mul
+        child_offset = self._child_offset
+        rot_dofs = self._rot_dofs
         for i in range(len(joints) - 1):
-            j, child = joints[i], joints[i + 1]
-            r_j, p_j = kin.compose(j, r_parent, p_parent, q)
-            have = rot.normalize(rot.apply(r_j, self._child_offset(child)))
-            want = rot.normalize(
-                (fab.x[i + 1] - p_j[0], fab.y[i + 1] - p_j[1], fab.z[i + 1] - p_j[2]), have
+            j = joints[i]
+            p_j = rot.add(p_parent, apply(r_parent, child_offset(j)))
+            key = [q[d] for d in rot_dofs[i]]
+            memo = self._local[i]
+            if memo is not None and memo[0] == key:  # as last written: no compose
+                old = memo[1]
+            else:
+                old = kin.local_rotation(j, q)
+            have = normalize(apply(old, child_offset(joints[i + 1])))
+            want = normalize(
+                apply_t(
+                    r_parent, (fab.x[i + 1] - p_j[0], fab.y[i + 1] - p_j[1], fab.z[i + 1] - p_j[2])
+                ),
+                have,
             )
-            turn = rot.from_to(have, want)
-            r_local = rot.mul(rot.transpose(r_parent), rot.mul(turn, r_j))
-            kin.set_local_rotation(j, r_local, q)
-            r_parent, p_parent = kin.compose(j, r_parent, p_parent, q)
+            r_local = mul(rot.from_to(have, want), old)
+            if not kin.set_local_rotation(j, r_local, q):  # limits held it: what q gives
+                r_local = kin.local_rotation(j, q)
+            self._local[i] = ([q[d] for d in rot_dofs[i]], r_local)
+            r_parent, p_parent = mul(r_parent, r_local), p_j
             kin.put(j, (r_parent, p_parent))
 
     def _child_offset(self, child: int) -> Vec:
