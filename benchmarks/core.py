@@ -7,6 +7,11 @@ Keys (``puppet bench core --json``):
   90 filtered channels (no IK). Target ≤ 200 µs at p50.
 * ``loop_lateness_us_p50_1khz`` / ``_p99_1khz`` — 10 s at 1 kHz (2 s with
   ``--quick``), empty work. Target ≤ 100 µs at p99.
+* ``demo_loop_lateness_us_p99`` — the full demo daemon (every mock, pump and
+  sink of ``configs/demo.toml``, no display): the loop's lateness p99, the
+  median of 3 runs of 3 s (one run of 1 s with ``--quick``). It measures the GIL and CPU
+  contention beside the loop, so it swings with the machine's load: read it
+  beside ``loop_lateness_us_p99_1khz`` from the same run.
 * ``filter_us_per_frame_90ch`` — One Euro over 90 channels, one frame.
 * ``python_ref_us`` — a fixed pure-Python workload timed in the same run (the
   lower of a measurement before and one after the ticks), so figures from a
@@ -96,6 +101,14 @@ def python_reference_us() -> float:
     return min(timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)) / 200 * 1e6
 
 
+def demo_loop_lateness_us_p99(seconds: float, runs: int = 3) -> float:
+    """Median over ``runs`` daemon runs of the demo of the loop's lateness p99."""
+    from puppet.daemon import Daemon
+
+    p99s = [float(Daemon(load()).run(seconds)["loop"]["lateness_us_p99"]) for _ in range(runs)]
+    return float(np.median(p99s))
+
+
 def run(quick: bool = False) -> dict[str, float | int]:
     n = 500 if quick else 5000
     ref_before = python_reference_us()
@@ -133,6 +146,8 @@ def run(quick: bool = False) -> dict[str, float | int]:
     result["loop_lateness_us_p50_1khz"] = round(float(np.percentile(lat, 50)), 1)
     result["loop_lateness_us_p99_1khz"] = round(float(np.percentile(lat, 99)), 1)
     result["loop_overruns_1khz"] = loop.stats.overruns
+    lateness = demo_loop_lateness_us_p99(1.0, 1) if quick else demo_loop_lateness_us_p99(3.0)
+    result["demo_loop_lateness_us_p99"] = round(lateness, 1)
     return result
 
 
