@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="can")
     p.add_argument("--imu-rate", type=float, default=1000.0, help="IMU frames/s per message")
     p.add_argument("--no-imu", action="store_true")
+    p.add_argument("--no-imu-rates", action="store_true", help="orientation frames only")
     p.add_argument("--encoders", type=int, default=6, choices=range(7))
     p.add_argument("--encoder-rate", type=float, default=100.0)
     p.add_argument("--canopen", type=int, default=0, metavar="NODE_ID", help="also a CANopen IMU")
@@ -60,6 +61,7 @@ def main(argv: list[str]) -> int:
         transport=args.transport,
         channel=args.channel,
         imu=not args.no_imu,
+        imu_rates=not args.no_imu_rates,
         imu_rate_hz=args.imu_rate,
         encoders=args.encoders,
         encoder_rate_hz=args.encoder_rate,

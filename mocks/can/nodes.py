@@ -36,6 +36,7 @@ class SensorNodes:
         self,
         *,
         imu: bool = True,
+        imu_rates: bool = True,
         imu_rate_hz: float = 1000.0,
         encoders: int = 6,
         encoder_rate_hz: float = 100.0,
@@ -54,7 +55,8 @@ class SensorNodes:
         self.messages: list[Periodic] = []
         if imu:
             self._add("imu_orientation", imu_rate_hz, self._orientation)
-            self._add("imu_rate", imu_rate_hz, self._rates)
+            if imu_rates:
+                self._add("imu_rate", imu_rate_hz, self._rates)
         if encoders > 0:
             self._add("encoders_a", encoder_rate_hz, lambda t: self._encoders(t, 0, encoders))
         if encoders > 3:

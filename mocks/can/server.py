@@ -40,6 +40,7 @@ class CanMockOptions:
     )
     process: bool = opt(False, doc="run the nodes in a separate process (slcan or udp_multicast)")
     imu: bool = True
+    imu_rates: bool = opt(True, doc="the IMU also sends imu_rate (false: orientation only)")
     imu_rate_hz: float = opt(1000.0, min=1.0, max=10000.0)
     encoders: int = opt(6, min=0, max=6)
     encoder_rate_hz: float = opt(100.0, min=1.0, max=10000.0)
@@ -86,6 +87,7 @@ class CanNodeMock:
         o = self.options
         self.nodes = SensorNodes(
             imu=o.imu,
+            imu_rates=o.imu_rates,
             imu_rate_hz=o.imu_rate_hz,
             encoders=o.encoders,
             encoder_rate_hz=o.encoder_rate_hz,
@@ -117,6 +119,8 @@ class CanNodeMock:
         argv += ["--encoder-rate", str(o.encoder_rate_hz), "--tilt", str(o.tilt_deg)]
         if not o.imu:
             argv.append("--no-imu")
+        if not o.imu_rates:
+            argv.append("--no-imu-rates")
         if o.canopen_node:
             argv += ["--canopen", str(o.canopen_node)]
         if o.channel:

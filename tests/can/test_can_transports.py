@@ -105,3 +105,13 @@ def test_both_readers_deliver_every_frame_in_order(can_mock: Any, reader: str) -
         driver.close()
     assert "imu/imu_orientation/pitch" in got and "imu/encoders_a/enc2" in got
     assert frames > 100 and drops == 0  # the counter signals see no gap either way
+
+
+@pytest.mark.parametrize("rates", [True, False])
+def test_imu_rates_off_sends_orientation_only(rates: bool) -> None:
+    from mocks.can.nodes import SensorNodes
+
+    nodes = SensorNodes(imu_rates=rates, imu_rate_hz=100.0, encoders=0)
+    ids = {frame_id for t in (0.001, 0.011, 0.021) for frame_id, _, _ in nodes.due(t)}
+    names = {nodes.db.get_message_by_frame_id(i).name for i in ids}
+    assert names == ({"imu_orientation", "imu_rate"} if rates else {"imu_orientation"})
