@@ -151,7 +151,78 @@ def run(quick: bool = False) -> dict[str, float | int]:
     return result
 
 
+def _thread_cpu_s() -> dict[str, float]:
+    """CPU seconds per live thread of this process, by thread name (Linux /proc)."""
+    import os
+    import threading
+
+    out = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for t in threading.enumerate():
+        try:
+            with open(f"/proc/self/task/{t.native_id}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, TypeError):
+            continue
+        out[t.name] = (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def demo_before_after(seconds: float = 3.0, pairs: int = 3) -> dict[str, float]:
+    """The demo as it is against the demo with the contention fixes undone
+    (every HID value of every report, a Notifier per CAN bus, the IMU's rate
+    frames on the bus), alternated on this machine: lateness p99 and the CPU
+    the threads beside the loop take, medians over ``pairs`` runs each."""
+    from puppet.daemon import Daemon
+
+    def undo(cfg: Any) -> Any:
+        import dataclasses
+
+        devices = []
+        for d in cfg.devices:
+            if d.driver == "hid":
+                d = dataclasses.replace(
+                    d, options=dataclasses.replace(d.options, changes_only=False)
+                )
+            if d.driver == "can":
+                d = dataclasses.replace(
+                    d, options=dataclasses.replace(d.options, reader="notifier")
+                )
+            devices.append(d)
+        mocks = [
+            dataclasses.replace(m, options=dataclasses.replace(m.options, imu_rates=True))
+            if m.kind == "can"
+            else m
+            for m in cfg.mocks
+        ]
+        return dataclasses.replace(cfg, devices=tuple(devices), mocks=tuple(mocks))
+
+    got: dict[str, list[tuple[float, float]]] = {"before": [], "after": []}
+    for _ in range(pairs):
+        for label in ("before", "after"):
+            cfg = load() if label == "after" else undo(load())
+            d = Daemon(cfg)
+            d.start()
+            try:
+                time.sleep(0.5)  # past the start-up
+                c0, t0 = _thread_cpu_s(), time.monotonic()
+                time.sleep(seconds)
+                c1, el = _thread_cpu_s(), time.monotonic() - t0
+            finally:
+                d.stop()
+            beside = sum(c1[n] - c0.get(n, 0.0) for n in c1 if n not in ("loop", "MainThread"))
+            p99 = float(d.summary()["loop"]["lateness_us_p99"])
+            got[label].append((p99, 100 * beside / el))
+    out: dict[str, float] = {}
+    for label, rows in got.items():
+        out[f"{label}_lateness_us_p99"] = round(float(np.median([r[0] for r in rows])), 1)
+        out[f"{label}_cpu_pct_beside_loop"] = round(float(np.median([r[1] for r in rows])), 1)
+    out["python_ref_us"] = round(python_reference_us(), 2)
+    return out
+
+
 if __name__ == "__main__":
     import json
+    import sys
 
-    print(json.dumps(run()))
+    print(json.dumps(demo_before_after() if "--demo-before-after" in sys.argv else run()))
