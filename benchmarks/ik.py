@@ -15,7 +15,8 @@ Keys (``puppet bench ik --json``), all microseconds per solve unless noted:
 * ``rig_full_tick_us_p50`` / ``_p99`` — one :class:`puppet.pipeline.Pipeline`
   step of a 40-joint rig: 4 two-bone limbs, a 6-bone FABRIK spine, a head
   look-at, 90 filtered channels (18 of them driving IK goals), FK of all 40
-  joints. ``rig_full_tick_ikpy_us`` — ikpy solving the same 5 chains once
+  joints; ``rig_ik_stage_us_p50`` — the IK stage of those steps alone
+  (``pipeline.times.ik``). ``rig_full_tick_ikpy_us`` — ikpy solving the same 5 chains once
   (no mapping, no FK). Target ≤ 300 µs at p50.
 * ``*_ikpy_speedup`` — ikpy time / ours (two-bone: against the rig version).
   Target ≥ 100.
@@ -302,6 +303,7 @@ def bench_full_tick(n: int, n_ikpy: int) -> dict[str, float]:
     names = [f"dev/c{c}" for c in range(90)]
     phase = [0.37 * c for c in range(90)]
     times: list[float] = []
+    ik_times: list[float] = []
     t = time.perf_counter()
     for k in range(n + 50):
         now = t + k * 0.001
@@ -311,6 +313,7 @@ def bench_full_tick(n: int, n_ikpy: int) -> dict[str, float]:
         pipe.step(now)
         if k >= 50:
             times.append(time.perf_counter() - t0)
+            ik_times.append(pipe.times.ik)
     a = np.array(times) * 1e6
     # ikpy on the same five chains, once each (a "tick" of ikpy's IK alone).
     arm = _ikpy_chain(_arm_links())
@@ -334,6 +337,7 @@ def bench_full_tick(n: int, n_ikpy: int) -> dict[str, float]:
     return {
         "rig_full_tick_us_p50": round(p50, 1),
         "rig_full_tick_us_p99": round(float(np.percentile(a, 99)), 1),
+        "rig_ik_stage_us_p50": round(float(np.median(ik_times)) * 1e6, 1),
         "rig_full_tick_ikpy_us": round(peer, 1),
         "rig_full_tick_ikpy_speedup": round(peer / p50, 1),
     }

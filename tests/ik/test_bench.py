@@ -23,3 +23,4 @@ def test_quick_bench_reports_every_key() -> None:
     for peer in ("ik_two_bone", "ik_fabrik10_warm", "ik_dls10", "rig_full_tick"):
         assert out[f"{peer}_ikpy_us"] > 0
         assert out[f"{peer}_ikpy_speedup"] > 1.0  # a regression to ikpy's speed would show
+    assert 0 < out["rig_ik_stage_us_p50"] <= out["rig_full_tick_us_p50"]  # a part of each step
