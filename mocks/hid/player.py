@@ -141,14 +141,32 @@ def script_events(
         raise KeyError(
             f"script names {unknown} are not channels of this device (have: {sorted(known)})"
         )
+    # The still slots never change: encode them once, then OR in the moving ones
+    # (a fraction of the per-report work, on a thread that shares the loop's GIL).
+    fast = []
+    for compiled, waves, rest in targets:
+        still = list(rest)
+        for slot in waves:
+            still[slot.index] = 0
+        base = int.from_bytes(encode(compiled, still), "little")
+        moving = [
+            (
+                slot,
+                wave,
+                (1 << compiled.slots[slot.index].size) - 1,
+                compiled.slots[slot.index].bit_offset,
+            )
+            for slot, wave in waves.items()
+        ]
+        fast.append((compiled.length, base, moving))
     k = 0
     while True:
         t = k / rate_hz
-        for compiled, waves, rest in targets:
-            raw = list(rest)
-            for slot, wave in waves.items():
-                raw[slot.index] = denormalize(slot, wave.at(t))
-            yield t, encode(compiled, raw)
+        for length, base, moving in fast:
+            word = base
+            for slot, wave, mask, shift in moving:
+                word |= (denormalize(slot, wave.at(t)) & mask) << shift
+            yield t, word.to_bytes(length, "little")
         k += 1
 
 

@@ -144,3 +144,24 @@ def _wait(cond, timeout: float = 5.0) -> None:
         if time.perf_counter() > deadline:
             raise AssertionError("timed out waiting")
         time.sleep(0.01)
+
+
+@pytest.mark.parametrize("name", ["ds4", "asus"])
+def test_scripted_reports_equal_a_full_encode(name):
+    from mocks.hid.encode import encode_values
+
+    rec = load_bundled(name)
+    decoder = Decoder(parse_descriptor(rec.descriptor))
+    plans = plan_channels(decoder, find_profile("auto", rec.vendor_id, rec.product_id), True)
+    plan = next(iter(plans.values()))
+    names = [n for n in plan.names if not n.startswith("hat")][:3]
+    waves = {n: Wave("sine", period_s=0.3, amplitude=0.9) for n in names}
+    gen = script_events(rec, waves, rate_hz=100.0)
+    idx = {n: s.index for s, n in zip(plan.slots, plan.names)}
+    compiled = next(iter(decoder.reports.values()))
+    for _ in range(40):
+        t, data = next(gen)
+        for _other in range(len(plans) - 1):
+            next(gen)
+        values = {idx[n]: waves[n].at(t) for n in names}
+        assert data == encode_values(compiled, values, plan.slots), t
