@@ -1,0 +1,99 @@
+"""The OSC output streams the pose: VMC bones in their parent's frame, or plain dofs."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from pythonosc.dispatcher import Dispatcher
+from pythonosc.osc_server import ThreadingOSCUDPServer
+
+from puppet.clock import MONOTONIC
+from puppet.config import load
+from puppet.outputs.osc import OscOptions, OscOutput, quat_from_matrix
+from puppet.pipeline import Pipeline
+
+
+def rot(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+@given(
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
+        lambda v: sum(c * c for c in v) > 1e-3
+    ),
+    st.floats(-3.1, 3.1),
+)
+def test_quaternion_matches_axis_angle(axis: tuple[float, float, float], angle: float) -> None:
+    a = np.array(axis) / np.linalg.norm(axis)
+    x, y, z, w = quat_from_matrix(rot(a, angle))
+    expected = np.array([*(np.sin(angle / 2) * a), np.cos(angle / 2)])
+    expected *= 1 if expected[3] >= 0 else -1
+    assert np.allclose([x, y, z, w], expected, atol=1e-9)
+
+
+def test_vmc_messages_reproduce_world_pose_from_local_bones() -> None:
+    pipe = Pipeline(load())
+    pipe.pose.q[:] = np.clip(0.3, pipe.skeleton.lower, pipe.skeleton.upper)
+    pipe.fk.compute(pipe.pose)
+    out = OscOutput("o", OscOptions(), MONOTONIC)
+    out._skeleton = pipe.skeleton
+    msgs = out.messages(pipe.tick)
+    bones = {
+        m[1][0]: np.array(m[1][1:])
+        for m in msgs
+        if m[0] in ("/VMC/Ext/Bone/Pos", "/VMC/Ext/Root/Pos")
+    }
+    sk = pipe.skeleton
+    assert set(bones) == set(sk.names)
+    # chain the local poses back up: they must give the FK world positions
+    world = {}
+    for j, name in enumerate(sk.names):
+        p, (x, y, z, w) = bones[name][:3], bones[name][3:]
+        r = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = r, p
+        parent = int(sk.parents[j])
+        world[j] = m if parent < 0 else world[parent] @ m
+        assert np.allclose(world[j], pipe.pose.world[j], atol=1e-9)
+
+
+def test_streams_to_a_real_osc_server() -> None:
+    got: list[tuple[str, tuple]] = []
+    dispatcher = Dispatcher()
+    dispatcher.set_default_handler(lambda address, *args: got.append((address, args)))
+    server = ThreadingOSCUDPServer(("127.0.0.1", 0), dispatcher)
+    port = server.server_address[1]
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    pipe = Pipeline(load())
+    out = OscOutput("o", OscOptions(port=port, protocol="puppet", rate_hz=100), MONOTONIC)
+
+    class Ctx:
+        skeleton = pipe.skeleton
+
+    out.start(Ctx())  # type: ignore[arg-type]
+    try:
+        out.consume(pipe.step(1.0))
+        deadline = time.monotonic() + 5
+        last = f"/puppet/joint/{pipe.skeleton.names[-1]}"  # the last message of a frame
+        while time.monotonic() < deadline and not any(a == last for a, _ in got):
+            time.sleep(0.02)
+    finally:
+        out.close()
+        server.shutdown()
+    dofs = {a: v for a, v in got if a.startswith("/puppet/dof/")}
+    assert len(dofs) == pipe.skeleton.n_dofs
+    head = next(v for a, v in got if a == "/puppet/joint/head")
+    assert np.allclose(head[:3], pipe.pose.position("head"), atol=1e-6)
+    assert out.sent >= 1 and out.errors == 0
