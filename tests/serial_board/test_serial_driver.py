@@ -14,27 +14,16 @@ from serial_helpers import make_driver, wait_for
 from drivers.serial_board.driver import SerialBoardDriver
 from mocks.serial_board.cli import snippet
 from mocks.serial_board.server import SerialBoardMock, SerialMockOptions
+from mocks.testing import mock_starter
 from puppet.clock import MONOTONIC
 from puppet.errors import ConfigError, DeviceNotFound
 from puppet.pump import DevicePump
 from puppet.types import Health
 
-_n = iter(range(10_000))
-
 
 @pytest.fixture
 def board() -> Iterator[Callable[..., SerialBoardMock]]:
-    started: list[SerialBoardMock] = []
-
-    def start(**kwargs: Any) -> SerialBoardMock:
-        mock = SerialBoardMock(f"board-{next(_n)}", SerialMockOptions(**kwargs))
-        mock.start()
-        started.append(mock)
-        return mock
-
-    yield start
-    for mock in started:
-        mock.stop()
+    yield from mock_starter(SerialBoardMock, SerialMockOptions, "board")
 
 
 def table_for(mock: SerialBoardMock) -> dict[str, Any]:
