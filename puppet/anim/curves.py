@@ -80,6 +80,16 @@ def _bcast(w: Array, v: Array) -> Array:
     return w.reshape(w.shape + (1,) * (v.ndim - w.ndim))
 
 
+def _combine(b: Array, p0: Array, m0: Array, p1: Array, m1: Array) -> Array:
+    """Σ basis·control for a Hermite segment: points p0, p1 and tangents m0, m1."""
+    return (
+        _bcast(b[..., 0], p0) * p0
+        + _bcast(b[..., 1], p0) * m0
+        + _bcast(b[..., 2], p0) * p1
+        + _bcast(b[..., 3], p0) * m1
+    )
+
+
 class Linear:
     """Piecewise linear (the lerp): constant rate inside a segment, C0 at keys."""
 
@@ -195,13 +205,7 @@ class Hermite:
 
     def __call__(self, t: ArrayLike) -> Array:
         u, _, p0, m0, p1, m1, ta = self._parts(t)
-        b = hermite_basis(u)
-        out = (
-            _bcast(b[..., 0], p0) * p0
-            + _bcast(b[..., 1], p0) * m0
-            + _bcast(b[..., 2], p0) * p1
-            + _bcast(b[..., 3], p0) * m1
-        )
+        out = _combine(hermite_basis(u), p0, m0, p1, m1)
         if len(self.times) > 1:
             # Hold the end values outside the keyed range.
             before = _bcast((ta < self.times[0]).astype(float), p0)
@@ -211,13 +215,7 @@ class Hermite:
 
     def derivative(self, t: ArrayLike) -> Array:
         u, hv, p0, m0, p1, m1, ta = self._parts(t)
-        b = hermite_basis_derivative(u)
-        du = (
-            _bcast(b[..., 0], p0) * p0
-            + _bcast(b[..., 1], p0) * m0
-            + _bcast(b[..., 2], p0) * p1
-            + _bcast(b[..., 3], p0) * m1
-        )
+        du = _combine(hermite_basis_derivative(u), p0, m0, p1, m1)
         d = du / hv
         if len(self.times) > 1:  # the value is held outside the keys: no slope there
             held = (ta < self.times[0]) | (ta > self.times[-1])
