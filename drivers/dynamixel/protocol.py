@@ -13,6 +13,7 @@ not reflected) over everything before the CRC, stuffed bytes included.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -94,15 +95,27 @@ def _table16() -> list[int]:
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16/BUYPASS of ``data``, continuing from ``crc``."""
-    t16 = _table16()
+    t16 = _T16 or _table16()
     n = len(data)
     even = n & ~1
     if even:
-        for word in struct.unpack_from(f">{even // 2}H", data, 0):
+        words = _WORDS.get(even) or _words(even)
+        for word in words(data):
             crc = t16[crc ^ word]
     if n & 1:
         crc = ((crc << 8) ^ _T8[((crc >> 8) ^ data[n - 1]) & 0xFF]) & 0xFFFF
     return crc
+
+
+Bytes = bytes | bytearray | memoryview
+_WORDS: dict[int, Callable[[Bytes], tuple[int, ...]]] = {}
+
+
+def _words(n_bytes: int) -> Callable[[Bytes], tuple[int, ...]]:
+    """An unpacker of the first ``n_bytes`` (even) as big-endian words, made once per size."""
+    unpack = struct.Struct(f">{n_bytes // 2}H").unpack_from
+    _WORDS[n_bytes] = unpack
+    return unpack
 
 
 def crc16_bytewise(data: bytes | bytearray, crc: int = 0) -> int:

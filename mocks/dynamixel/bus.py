@@ -268,13 +268,16 @@ class Bus:
             p.HEADER + struct.pack("<BH", p.BROADCAST_ID, full_len) + bytes((p.STATUS,))
         )
         crc = p.crc16(out)
+        t16 = p.crc_table16()
         for k, (err, dxl_id, data) in enumerate(segments):
             seg = bytes((err, dxl_id)) + data
             out += seg
             crc = p.crc16(seg, crc)  # each servo's CRC covers everything before it
-            tail = struct.pack("<H", crc ^ 0x5A5A if k in spoiled_crc else crc)
-            out += tail
-            crc = p.crc16(tail, crc)
+            sent = crc ^ 0x5A5A if k in spoiled_crc else crc
+            lo, hi = sent & 0xFF, sent >> 8
+            out.append(lo)
+            out.append(hi)
+            crc = t16[crc ^ ((lo << 8) | hi)]  # the CRC bytes themselves: one table step
         start = first.return_delay_s + self.turnaround_s
         return [Reply(start + self.wire(len(out)), bytes(out))]
 

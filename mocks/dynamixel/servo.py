@@ -23,6 +23,7 @@ class Servo:
         self.model = model
         self.table = bytearray(model.table_size)
         self._torque_addr = model.fields["torque_enable"].address
+        self._id_address = model.fields["id"].address
         self._pack: dict[str, tuple[str, int, int, int]] = {}
         for name, f in model.fields.items():
             code = {1: "b", 2: "h", 4: "i"}[f.size]
@@ -44,12 +45,23 @@ class Servo:
         self.goal_log: deque[tuple[float, int]] = deque(maxlen=100_000)
         self._watchdog_tripped = False
         self._store("goal_position", round(self.position))
-        self._publish()
+        # The fields physics changes, published into the table only when a read
+        # covers them: per read that is one or two packs, not all five.
+        self._dynamic = []
+        for name in _DYNAMIC:
+            if name in self._pack:
+                fmt, address, lo, hi = self._pack[name]
+                packer = struct.Struct(fmt)
+                self._dynamic.append(
+                    (name, packer.pack_into, address, address + packer.size, lo, hi)
+                )
+        self._goal_unpack = struct.Struct(self._pack["goal_position"][0]).unpack_from
+        self._goal_address = self._pack["goal_position"][1]
 
     # -- table access --------------------------------------------------------------
     @property
     def id(self) -> int:
-        return self._load("id")
+        return self.table[self._id_address]  # one byte; asked for on every instruction
 
     @property
     def return_delay_s(self) -> float:
@@ -57,6 +69,8 @@ class Servo:
 
     def _load(self, name: str) -> int:
         f = self.model.fields[name]
+        if name in _DYNAMIC:
+            self._publish(f.address, f.address + f.size)
         return int.from_bytes(self.table[f.address : f.address + f.size], "little", signed=f.signed)
 
     def _store(self, name: str, value: int) -> None:
@@ -86,9 +100,11 @@ class Servo:
 
     def read(self, t: float, address: int, length: int) -> tuple[int, bytes]:
         self.update(t)
-        if address + length > len(self.table) or length == 0:
+        end = address + length
+        if end > len(self.table) or length == 0:
             return p.ERR_ACCESS, b""
-        return 0, bytes(self.table[address : address + length])
+        self._publish(address, end)
+        return 0, bytes(self.table[address:end])
 
     def write(self, t: float, address: int, data: bytes) -> int:
         """Apply a write; returns the status error number (0 = ok)."""
@@ -120,7 +136,6 @@ class Servo:
         self.hardware_error = 0
         self._store("torque_enable", 0)
         self._watchdog_tripped = False
-        self._publish()
 
     # -- physics -------------------------------------------------------------------
     def update(self, t: float) -> None:
@@ -139,8 +154,7 @@ class Servo:
             self.position += step
         elif self.motion is not None:
             self.position = float(self.motion(t))
-        self.velocity = (self.position - before) / dt if dt > 0 else self.velocity
-        self._publish()
+        self.velocity = (self.position - before) / dt
 
     def _speed_ticks(self) -> float:
         units = self._load("profile_velocity") if "profile_velocity" in self.model.fields else 0
@@ -159,28 +173,34 @@ class Servo:
     def watchdog_tripped(self) -> bool:
         return self._watchdog_tripped
 
-    def _publish(self) -> None:
-        # the dynamic fields, written straight into the table (this runs per read)
-        pack = self._pack
-        pos = self.position
-        rpm = self.velocity * 60.0 / self.model.ticks_per_rev
-        torque = self.table[self._torque_addr] == 1
-        err = (self._goal() - pos) if torque else 0.0
-        for name, value in (
-            ("present_position", round(pos)),
-            ("present_velocity", round(rpm / self.model.velocity_unit_rpm)),
-            ("moving", int(abs(err) > 1)),
-            ("present_current", round(max(-300.0, min(300.0, err)))),
-            ("hardware_error_status", self.hardware_error),
-        ):
-            spec = pack.get(name)
-            if spec is not None:
-                fmt, address, lo, hi = spec
-                struct.pack_into(fmt, self.table, address, max(lo, min(hi, value)))
+    def _publish(self, start: int, end: int) -> None:
+        """Write the physics state into the table fields within ``[start, end)``."""
+        for name, pack_into, address, stop, lo, hi in self._dynamic:
+            if address >= end or start >= stop:
+                continue
+            if name == "present_position":
+                value = round(self.position)
+            elif name == "present_velocity":
+                rpm = self.velocity * 60.0 / self.model.ticks_per_rev
+                value = round(rpm / self.model.velocity_unit_rpm)
+            elif name == "hardware_error_status":
+                value = self.hardware_error
+            else:
+                torque = self.table[self._torque_addr] == 1
+                err = (self._goal() - self.position) if torque else 0.0
+                value = (
+                    int(abs(err) > 1) if name == "moving" else round(max(-300.0, min(300.0, err)))
+                )
+            pack_into(self.table, address, lo if value < lo else hi if value > hi else value)
 
     def _goal(self) -> float:
-        fmt, address, _, _ = self._pack["goal_position"]
-        return float(struct.unpack_from(fmt, self.table, address)[0])
+        return float(self._goal_unpack(self.table, self._goal_address)[0])
+
+
+# what physics changes (present current: the position error, standing in for load)
+_DYNAMIC = (
+    "present_position", "present_velocity", "moving", "present_current", "hardware_error_status",
+)  # fmt: skip
 
 
 def _overlaps(a: int, n: int, start: int, end: int) -> bool:
