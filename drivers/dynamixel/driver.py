@@ -444,10 +444,8 @@ class DynamixelDriver(DriverBase):
             timeout = link.timeout_for(len(self._request), reply.size, MAX_RETURN_DELAY_S)
         buf = link.recv(reply.size, timeout)
         now = self.clock.now()
-        good, bad = reply.parse(buf)
-        clean = bad is None and not reply.error_bits
         if (
-            clean
+            len(buf) == reply.size  # all in: the bus is idle again
             and self.options.pipeline
             and now < self._probe_due
             and reply is self._fast
@@ -455,8 +453,15 @@ class DynamixelDriver(DriverBase):
             # be in: else the reply would wait in the buffer and be a period old
             and (self.options.rate_hz == 0 or self._next_due - now <= self._fast_wire)
         ):
-            link.send(self._request)  # next request on the wire while this reply is decoded
+            # The next request goes on the wire before this reply is validated: the
+            # servos answer while we decode. A reply that fails validation costs the
+            # one request in flight (taken and dropped below), nothing else.
+            link.send(self._request)
             self._inflight = reply
+        good, bad = reply.parse(buf)
+        clean = bad is None and not reply.error_bits
+        if bad is not None:
+            self._finish_inflight()  # the recovery below needs an idle bus
         if clean and not self._faulted:
             # every servo answered without error: nothing to clear, nothing to retry
             servos = self.servos
