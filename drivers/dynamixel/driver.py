@@ -208,6 +208,8 @@ class DynamixelDriver(DriverBase):
         self._faulted: set[int] = set()  # servos with st.fault set
         self._fast_timeout = 0.0
         self._fast_wire = 0.0
+        self._fast_unpack: Any = None  # all the blocks of a clean reply at once
+        self._fast_servos: list[tuple[ServoState, int]] = []  # (servo, values in its block)
         self._dirty = False
 
     # -- channels ------------------------------------------------------------------
@@ -367,6 +369,16 @@ class DynamixelDriver(DriverBase):
             self._chain = [(i, n) for i, _, n in items]
             self._request = p.bulk_read(items)
         if self._fast is not None:
+            # one Struct over the whole reply: the header, then per servo ERR ID, its
+            # block, CRC (a block's own format without the byte-order prefix)
+            fmt = "<8x"
+            self._fast_servos = []
+            for i in group:
+                st = self.servos[i]
+                block = st.decode[2]
+                fmt += "2x" + block.format.lstrip("<") + "2x"
+                self._fast_servos.append((st, len(block.unpack(bytes(block.size)))))
+            self._fast_unpack = struct.Struct(fmt).unpack
             self._fast_timeout = self._link().timeout_for(
                 len(self._request), self._fast.size, MAX_RETURN_DELAY_S
             )
@@ -458,12 +470,15 @@ class DynamixelDriver(DriverBase):
             # one request in flight (taken and dropped below), nothing else.
             link.send(self._request)
             self._inflight = reply
+        if reply is self._fast and not self._faulted and reply.clean(buf):
+            # every servo answered without error: nothing to clear, nothing to retry
+            self._accept_all(buf, now, out)
+            return
         good, bad = reply.parse(buf)
         clean = bad is None and not reply.error_bits
         if bad is not None:
             self._finish_inflight()  # the recovery below needs an idle bus
         if clean and not self._faulted:
-            # every servo answered without error: nothing to clear, nothing to retry
             servos = self.servos
             accept = self._accept
             for dxl_id, _err, off in good:
@@ -548,6 +563,21 @@ class DynamixelDriver(DriverBase):
             self._clear_fault(st)
         self._accept(st, status.data, 0, self.clock.now(), out)
         return True
+
+    def _accept_all(self, buf: bytes, now: float, out: list[Sample]) -> None:
+        """Every servo of a clean Fast Sync/Bulk Read reply: one unpack for all of them."""
+        raw = self._fast_unpack(buf)
+        k = 0
+        for st, width in self._fast_servos:
+            st.reads += 1
+            if st.misses:
+                st.misses = 0
+            pos = (raw[k + st.position_index] - st.zero) * st.scale
+            st.last_value = pos
+            out.append(_sample(st.ids[0], pos, now))
+            for channel, index, scale in st.extra:
+                out.append(_sample(channel, raw[k + index] * scale, now))
+            k += width
 
     def _accept(self, st: ServoState, buf: bytes, off: int, now: float, out: list[Sample]) -> None:
         raw = st.unpack(buf, off)

@@ -229,6 +229,36 @@ class FastSyncReply:
             idx += per + 1
         self._full = struct.Struct(f">{self.size // 2}H") if self._words else None
 
+    def clean(self, buf: bytes) -> bool:
+        """True when ``buf`` is the whole reply, every CRC and ID right, no error bits.
+
+        The common case in one pass and no lists: a segment's first word is
+        ``ERR << 8 | ID``, so comparing it with the ID checks both. Anything else
+        goes through :meth:`parse`, which says what is wrong and what is usable.
+        """
+        full = self._full
+        if full is None or len(buf) != self.size:
+            return False
+        words = full.unpack(buf)
+        if buf[:8] != self.head:
+            return False
+        t16 = p.crc_table16()
+        crc = self._crc_head
+        for dxl_id, idx, per in self._segments:
+            if words[idx] != dxl_id:
+                return False
+            if per == 3:
+                crc = t16[t16[t16[crc ^ dxl_id] ^ words[idx + 1]] ^ words[idx + 2]]
+            else:
+                for w in words[idx : idx + per]:
+                    crc = t16[crc ^ w]
+            sent = words[idx + per]
+            if (((crc & 0xFF) << 8) | (crc >> 8)) != sent:
+                return False
+            crc = t16[crc ^ sent]
+        self.error_bits = 0
+        return True
+
     def parse(self, buf: bytes) -> tuple[list[tuple[int, int, int]], int | None]:
         """Segments that validate, as ``[(id, error, data offset)]``, and the first bad index.
 

@@ -74,6 +74,33 @@ def test_fast_reply_corruption_never_yields_a_wrong_value(iv, data) -> None:
         assert struct.unpack_from("<i", buf, off)[0] == values[ids.index(dxl_id)]
 
 
+@given(ids_values, st.data())
+def test_fast_reply_clean_agrees_with_parse(iv, data) -> None:
+    """The one-pass check says clean exactly when the full parse finds every servo, no errors."""
+    ids, values = iv
+    buf = bytearray(_reply(ids, values))
+    how = data.draw(st.sampled_from(["none", "flip", "cut", "error_bit"]))
+    k = data.draw(st.integers(0, len(buf) - 1))
+    if how == "flip":
+        buf[k] ^= data.draw(st.integers(1, 255))
+    elif how == "cut":
+        del buf[k:]
+    elif how == "error_bit":  # a servo's error byte set, CRCs recomputed: valid but not clean
+        seg = data.draw(st.integers(0, len(ids) - 1))
+        buf = bytearray(buf[:8])
+        for n, (i, v) in enumerate(zip(ids, values)):
+            buf += bytes((0x80 if n == seg else 0, i)) + struct.pack("<i", v)
+            buf += struct.pack("<H", p.crc16(buf))
+    reply = FastSyncReply(tuple(ids), 4)
+    clean = reply.clean(bytes(buf))
+    good, bad = FastSyncReply(tuple(ids), 4).parse(bytes(buf))
+    full = FastSyncReply(tuple(ids), 4)
+    full.parse(bytes(buf))
+    assert clean == (bad is None and len(good) == len(ids) and full.error_bits == 0)
+    if how == "none":
+        assert clean
+
+
 def test_fast_sample_builder_makes_the_same_sample() -> None:
     from drivers.dynamixel.driver import _sample
     from puppet.types import Sample
