@@ -9,6 +9,9 @@ Keys (``puppet bench ik --json``), all microseconds per solve unless noted:
 * ``ik_fabrik10_warm_us`` — FABRIK, 10 bones, warm-started, target moving
   1 mm per tick, tolerance 0.1 mm; ``ik_fabrik10_warm_ikpy_us`` — ikpy on a
   10-link chain along the same path, warm-started too. Target ≤ 15 µs.
+  ``ik_fabrik10_warm_passes`` — mean FABRIK passes per solve there (the
+  predictor's work: 2.0 without it); ``ik_fabrik10_warm_nopredict_passes`` —
+  the same solves with ``predict`` off.
 * ``ik_dls10_us`` — damped least squares on a 10-dof chain (alternating
   hinges), same path, warm; ``ik_dls10_ikpy_us`` — ikpy on the same chain.
   Target ≤ 150 µs.
@@ -177,9 +180,22 @@ def bench_fabrik(n: int, n_ikpy: int) -> dict[str, float]:
     for t in targets[:50]:  # settle onto the path: "warm" is the steady state
         fab.solve(t)
     ours = _per_call_us(lambda k: fab.solve(targets[k]), n, repeat=1)
+    passes = {}
+    for predict in (True, False):
+        f = Fabrik([(0.0, 0.1 * i, 0.0) for i in range(11)], tolerance=1e-4, predict=predict)
+        for t in targets[:50]:
+            f.solve(t)
+        path = targets[50 : 50 + 2000]
+        total = 0
+        for t in path:
+            f.solve(t)
+            total += f.iterations
+        passes[predict] = total / len(path)
     peer = _ikpy_solve_us(_ikpy_chain(_snake_links()), targets[:n_ikpy])
     return {
         "ik_fabrik10_warm_us": round(ours, 2),
+        "ik_fabrik10_warm_passes": round(passes[True], 3),
+        "ik_fabrik10_warm_nopredict_passes": round(passes[False], 3),
         "ik_fabrik10_warm_ikpy_us": round(peer, 1),
         "ik_fabrik10_warm_ikpy_speedup": round(peer / ours, 1),
     }

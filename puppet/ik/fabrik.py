@@ -26,6 +26,11 @@ class Fabrik:
     ``cone_cos[i]``: bone i stays within a cone around the previous bone's
     direction (``base_dir`` for bone 0); ``hinge_axis[i]``: bone i stays in the
     plane perpendicular to that world axis.
+
+    ``predict``: a solve that starts from the previous solve's answer first moves
+    the free points on by that solve's motion (linear extrapolation), so a target
+    moving smoothly is usually met in one pass instead of two. The passes restore
+    bone lengths and constraints, so the prediction only changes the start.
     """
 
     def __init__(
@@ -34,6 +39,7 @@ class Fabrik:
         *,
         tolerance: float = 1e-4,
         max_iterations: int = 20,
+        predict: bool = True,
     ) -> None:
         if len(points) < 2:
             raise ValueError("FABRIK needs at least two points")
@@ -50,14 +56,19 @@ class Fabrik:
         self.cone_cos: list[float | None] = [None] * n
         self.hinge_axis: list[Vec | None] = [None] * n
         self.base_dir: Vec | None = None
+        self.predict = predict
+        # Under the full step: a whole step overshoots (see docs/ik.md, Figures).
+        self.predict_gain = 0.9
+        # The points a solve started from and ended with (the prediction's input).
+        self._start: tuple[list[float], list[float], list[float]] | None = None
+        self._end: tuple[list[float], list[float], list[float]] | None = None
         self.iterations = 0
         self.error = 0.0
 
     @property
     def constrained(self) -> bool:
-        return any(c is not None for c in self.cone_cos) or any(
-            a is not None for a in self.hinge_axis
-        )
+        n = len(self.lengths)  # list.count runs in C: this is read every solve
+        return self.cone_cos.count(None) != n or self.hinge_axis.count(None) != n
 
     def points(self) -> list[Vec]:
         return list(zip(self.x, self.y, self.z))
@@ -89,6 +100,16 @@ class Fabrik:
             self.iterations = 1
             self.error = to_target - self.reach
             return self.error <= tol
+        # The last solve's start, when these points are its answer: the first pass
+        # then starts from the points moved on by that solve's motion.
+        last: tuple[list[float], list[float], list[float]] | None = None
+        if self.predict:
+            end, last = self._end, self._start
+            self._start = (x[:], y[:], z[:])
+            if end is None or err <= tol or end[0] != x or end[1] != y or end[2] != z:
+                last = None
+        gain = self.predict_gain
+        predicted = last is not None
         while err > tol and it < self.max_iterations:
             if it and time.perf_counter() > deadline:
                 break
@@ -96,21 +117,41 @@ class Fabrik:
             # Backward: the end onto the target, each joint pulled along.
             nx, ny, nz = tx, ty, tz
             x[n], y[n], z[n] = tx, ty, tz
-            for i, li in backward:
-                dx = x[i] - nx
-                dy = y[i] - ny
-                dz = z[i] - nz
-                d = hypot(dx, dy, dz)
-                if d < 1e-12:  # coincident points: head back towards the root
-                    dx, dy, dz = _fallback((bx - nx, by - ny, bz - nz))
-                    d = 1.0
-                k = li / d
-                nx += dx * k
-                ny += dy * k
-                nz += dz * k
-                x[i] = nx
-                y[i] = ny
-                z[i] = nz
+            if last is not None:
+                sx, sy, sz = last
+                last = None
+                for i, li in backward:  # as below, from the extrapolated points
+                    xi, yi, zi = x[i], y[i], z[i]
+                    dx = xi + (xi - sx[i]) * gain - nx
+                    dy = yi + (yi - sy[i]) * gain - ny
+                    dz = zi + (zi - sz[i]) * gain - nz
+                    d = hypot(dx, dy, dz)
+                    if d < 1e-12:
+                        dx, dy, dz = _fallback((bx - nx, by - ny, bz - nz))
+                        d = 1.0
+                    k = li / d
+                    nx += dx * k
+                    ny += dy * k
+                    nz += dz * k
+                    x[i] = nx
+                    y[i] = ny
+                    z[i] = nz
+            else:
+                for i, li in backward:
+                    dx = x[i] - nx
+                    dy = y[i] - ny
+                    dz = z[i] - nz
+                    d = hypot(dx, dy, dz)
+                    if d < 1e-12:  # coincident points: head back towards the root
+                        dx, dy, dz = _fallback((bx - nx, by - ny, bz - nz))
+                        d = 1.0
+                    k = li / d
+                    nx += dx * k
+                    ny += dy * k
+                    nz += dz * k
+                    x[i] = nx
+                    y[i] = ny
+                    z[i] = nz
             # Forward: the root back to its base, constraints applied.
             x[0], y[0], z[0] = bx, by, bz
             if constrained:
@@ -134,7 +175,8 @@ class Fabrik:
                     z[j] = nz
             ex, ey, ez = x[n] - tx, y[n] - ty, z[n] - tz
             new_err = math.sqrt(ex * ex + ey * ey + ez * ez)
-            stalled = new_err > err * (1.0 - 1e-3)  # under 0.1 % better
+            # under 0.1 % better (a predicted first pass may cost before it pays)
+            stalled = new_err > err * (1.0 - 1e-3) and not (predicted and it == 1)
             err = new_err
             if stalled and err > tol and not bent and to_target < self.reach and self._straight():
                 # Reachable but stuck: typically a straight chain and a target on or
@@ -146,6 +188,10 @@ class Fabrik:
                 continue
             if stalled:  # out of reach or held by constraints: more passes will not help
                 break
+        if self.predict:
+            # Only a tracking step (met in a pass or two) is worth carrying on: the
+            # motion of a long solve (a jump, a cold start) would go on drifting.
+            self._end = (x[:], y[:], z[:]) if 0 < it <= 2 and err <= tol else None
         self.iterations = it
         self.error = err
         return err <= tol
@@ -227,7 +273,8 @@ class FabrikChain:
         self.joints = list(joints)
         rest = [float(v) for v in kin.skeleton.rest_q]
         pts = [self._rest_point(j, rest) for j in self.joints]
-        self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations)
+        # Its points come from the pose each round, never its own last answer: no prediction.
+        self.fabrik = Fabrik(pts, tolerance=tolerance, max_iterations=max_iterations, predict=False)
         self.cone_cos = math.cos(math.radians(cone_deg)) if cone_deg is not None else None
         self.rounds = rounds
         # Per bone: hinges keep their plane (axis in the parent's frame), balls

@@ -94,6 +94,46 @@ def test_fabrik_warm_start_converges_fast() -> None:
     assert worst <= 4
 
 
+@pytest.mark.parametrize("speed", [0.001, 0.004, 0.02])
+def test_fabrik_predictor_keeps_lengths_and_continuity_and_saves_passes(speed: float) -> None:
+    def target(k: int) -> rot.Vec:
+        a = k * speed  # a wobbly loop, its speed changing along the way
+        return (0.3 * math.cos(a) + 0.1 * math.sin(2.3 * a), 0.55 + 0.1 * math.sin(1.7 * a),
+                0.25 * math.sin(a) + 0.1)  # fmt: skip
+
+    passes = {}
+    for predict in (False, True):
+        fab = Fabrik([(0.0, 0.1 * i, 0.0) for i in range(11)], predict=predict)
+        total = 0
+        prev = fab.points()
+        for k in range(400):
+            t = target(k)
+            assert fab.solve(t)
+            total += fab.iterations
+            got = fab.points()
+            for a, b in itertools.pairwise(got):
+                assert math.isclose(rot.norm(rot.sub(a, b)), 0.1, abs_tol=1e-9)
+            if k > 20:  # continuity: no point jumps far beyond the target's own step
+                step = rot.norm(rot.sub(t, target(k - 1)))
+                assert max(rot.norm(rot.sub(a, b)) for a, b in zip(got, prev)) < 5 * step + 1e-3
+            prev = got
+        passes[predict] = total
+    # Slow targets are met in one pass either way; faster ones in fewer with it.
+    assert passes[True] < passes[False] if speed > 0.001 else passes[True] <= passes[False]
+
+
+def test_fabrik_predictor_ignores_points_moved_by_hand() -> None:
+    fab = Fabrik([(0.0, 0.1 * i, 0.0) for i in range(6)])
+    fab.solve((0.2, 0.3, 0.0))
+    fab.solve((0.21, 0.3, 0.0))
+    moved = [(0.0, 0.1 * i, 0.0) for i in range(6)]  # reset to straight, as a caller may
+    fab.x[:], fab.y[:], fab.z[:] = (list(c) for c in zip(*moved))
+    ref = Fabrik(moved, predict=False)
+    fab.solve((0.22, 0.3, 0.0))
+    ref.solve((0.22, 0.3, 0.0))
+    assert fab.points() == ref.points()
+
+
 def test_fabrik_chain_on_spine_stays_in_limits_and_converges_over_ticks() -> None:
     sk = humanoid()
     kin = RigKinematics(sk)
