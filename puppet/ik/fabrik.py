@@ -288,6 +288,14 @@ class FabrikChain:
         # written with the values it was written from (reused while they hold).
         self._rot_dofs = [[d.index for d in r] for r in n_rot]
         self._local: list[tuple[list[float], Mat] | None] = [None] * len(n_rot)
+        # Per bone: joint, rotation dofs, its offset and its child's (None where
+        # translation dofs make them vary with q).
+        fixed = [
+            None if any(not d.rotation for d in kin.dofs[j]) else kin.offset[j] for j in joints
+        ]
+        self._bones = [
+            (j, self._rot_dofs[i], fixed[i], fixed[i + 1]) for i, j in enumerate(self.joints[:-1])
+        ]
         self.finish = DlsSolver(
             kin, joints, [DlsGoal(joints[-1])], tolerance=tolerance,
             max_iterations=max_iterations, fixed={joints[-1]},
@@ -361,34 +369,67 @@ class FabrikChain:
         Worked in each joint's parent frame: the turn applies to the joint's
         local rotation as it stood, so the old pose is not composed again, and
         a ball joint left within its limits takes the turned rotation as is.
+        The vector work is written out inline: this runs every solving tick.
         """
         kin, q, fab = self.kin, self.kin.q, self.fabrik
         joints = self.joints
         kin.forget(joints[0])
         r_parent, p_parent = kin.base(joints[0])
-        apply, apply_t, normalize, mul = rot.apply, rot.apply_t, rot.normalize, rot.mul
-        child_offset = self._child_offset
-        rot_dofs = self._rot_dofs
-        for i in range(len(joints) - 1):
-            j = joints[i]
-            p_j = rot.add(p_parent, apply(r_parent, child_offset(j)))
-            key = [q[d] for d in rot_dofs[i]]
-            memo = self._local[i]
-            if memo is not None and memo[0] == key:  # as last written: no compose
-                old = memo[1]
-            else:
-                old = kin.local_rotation(j, q)
-            have = normalize(apply(old, child_offset(joints[i + 1])))
-            want = normalize(
-                apply_t(
-                    r_parent, (fab.x[i + 1] - p_j[0], fab.y[i + 1] - p_j[1], fab.z[i + 1] - p_j[2])
-                ),
-                have,
+        fx, fy, fz = fab.x, fab.y, fab.z
+        mul, sqrt = rot.mul, math.sqrt
+        memos = self._local
+        for i, (j, dofs, o_j, o_c) in enumerate(self._bones):
+            a0, a1, a2, a3, a4, a5, a6, a7, a8 = r_parent
+            ox, oy, oz = o_j if o_j is not None else self._child_offset(j)
+            p_j = (
+                p_parent[0] + a0 * ox + a1 * oy + a2 * oz,
+                p_parent[1] + a3 * ox + a4 * oy + a5 * oz,
+                p_parent[2] + a6 * ox + a7 * oy + a8 * oz,
             )
-            r_local = mul(rot.from_to(have, want), old)
+            key = [q[d] for d in dofs]
+            memo = memos[i]
+            # as last written: no compose
+            old = memo[1] if memo is not None and memo[0] == key else kin.local_rotation(j, q)
+            cx, cy, cz = o_c if o_c is not None else self._child_offset(joints[i + 1])
+            b0, b1, b2, b3, b4, b5, b6, b7, b8 = old
+            # have: the bone's direction now; want: towards its point (parent frame)
+            hx, hy, hz = (
+                b0 * cx + b1 * cy + b2 * cz,
+                b3 * cx + b4 * cy + b5 * cz,
+                b6 * cx + b7 * cy + b8 * cz,
+            )
+            hn = sqrt(hx * hx + hy * hy + hz * hz)
+            if hn < 1e-12:
+                hx, hy, hz, hn = 1.0, 0.0, 0.0, 1.0
+            hx, hy, hz = hx / hn, hy / hn, hz / hn
+            wx, wy, wz = fx[i + 1] - p_j[0], fy[i + 1] - p_j[1], fz[i + 1] - p_j[2]
+            ux, uy, uz = (
+                a0 * wx + a3 * wy + a6 * wz,
+                a1 * wx + a4 * wy + a7 * wz,
+                a2 * wx + a5 * wy + a8 * wz,
+            )
+            un = sqrt(ux * ux + uy * uy + uz * uz)
+            if un < 1e-12:
+                ux, uy, uz, un = hx, hy, hz, 1.0
+            ux, uy, uz = ux / un, uy / un, uz / un
+            c = hx * ux + hy * uy + hz * uz
+            if c > -0.9:
+                # The least turn taking have onto want, without trigonometry:
+                # R = c I + [v]x + v vT / (1 + c), v = have x want.
+                vx, vy, vz = hy * uz - hz * uy, hz * ux - hx * uz, hx * uy - hy * ux
+                k = 1.0 / (1.0 + c)
+                kx, ky = k * vx, k * vy
+                turn = (
+                    c + kx * vx, kx * vy - vz, kx * vz + vy,
+                    kx * vy + vz, c + ky * vy, ky * vz - vx,
+                    kx * vz - vy, ky * vz + vx, c + k * vz * vz,
+                )  # fmt: skip
+            else:  # near a half turn the axis needs care
+                turn = rot.from_to((hx, hy, hz), (ux, uy, uz))
+            r_local = mul(turn, old)
             if not kin.set_local_rotation(j, r_local, q):  # limits held it: what q gives
                 r_local = kin.local_rotation(j, q)
-            self._local[i] = ([q[d] for d in rot_dofs[i]], r_local)
+            memos[i] = ([q[d] for d in dofs], r_local)
             r_parent, p_parent = mul(r_parent, r_local), p_j
             kin.put(j, (r_parent, p_parent))
 
