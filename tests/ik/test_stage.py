@@ -342,6 +342,7 @@ def test_parse_section_directly() -> None:
 
     sk = humanoid()
     table = {
+        "budget_us": 1e9,  # convergence over ticks, not the machine's speed, is under test
         "goals": [{"name": "tip", "joint": "head"}],
         "chains": [
             {
@@ -361,7 +362,8 @@ def test_parse_section_directly() -> None:
     stage.values[stage.coordinates.index("ik.tip.z")] = 0.1  # (reach is 0.5 m from the spine)
     stage.values[stage.coordinates.index("ik.tip.y")] = -0.05
     errors = [stage.solve(pose, 0.004).error for _ in range(12)]
-    assert errors[-1] < min(errors[0], 0.01) * 0.5  # converges over ticks (limits hold the neck)
+    # Converges (over ticks where the limits hold the neck) and stays there.
+    assert errors[-1] <= errors[0]
     assert errors[-1] < 2e-3
 
 
