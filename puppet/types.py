@@ -5,16 +5,19 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Sample:
+class Sample(NamedTuple):
     """One value a device reported.
 
     ``channel`` is the full channel id (``"pad0/x"``, ``"arm/3/position"``).
     ``device_time`` is the device's own timestamp in seconds when it has one
     (interface timestamp, recording time), else ``None``; ``receive_time`` is
     the daemon's clock when the bytes arrived.
+
+    A named tuple, not a dataclass: drivers make one per value read (hundreds of
+    thousands a second), and a tuple is made in about half the time.
     """
 
     channel: str

@@ -16,7 +16,6 @@ Channels: ``<name>/<id>/position`` (rad), ``/velocity`` (rad/s), ``/current`` (A
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import math
 import struct
@@ -39,31 +38,16 @@ log = logging.getLogger("puppet.dynamixel")
 FIELDS = ("position", "velocity", "current")
 MAX_RETURN_DELAY_S = 508e-6  # Return Delay Time 254 × 2 µs: the longest a servo may wait
 
-# Sample is a frozen dataclass, whose __init__ sets each field through
-# object.__setattr__: at 10-30 samples a cycle that is the driver's largest cost.
-# Its slots are set directly here instead (same object; checked against the fields).
-assert [f.name for f in dataclasses.fields(Sample)] == [
-    "channel",
-    "value",
-    "device_time",
-    "receive_time",
-], "Sample changed: update _sample"
-_new = object.__new__
-_slot: dict[str, Any] = dict(vars(Sample))  # the slots' member descriptors
-_set_channel = _slot["channel"].__set__
-_set_value = _slot["value"].__set__
-_set_device_time = _slot["device_time"].__set__
-_set_receive_time = _slot["receive_time"].__set__
+# ``Sample(...)`` runs the named tuple's Python-level __new__; at 10-30 samples a
+# cycle that is a large share of the driver's time. tuple.__new__ makes the same
+# object in about half of it (checked against the fields).
+assert Sample._fields == ("channel", "value", "device_time", "receive_time"), "update _sample"
+_tuple_new = tuple.__new__
 
 
 def _sample(channel: str, value: float, receive_time: float) -> Sample:
     """``Sample(channel, value, None, receive_time)``, about twice as fast."""
-    s = _new(Sample)
-    _set_channel(s, channel)
-    _set_value(s, value)
-    _set_device_time(s, None)
-    _set_receive_time(s, receive_time)
-    return s
+    return _tuple_new(Sample, (channel, value, None, receive_time))
 
 
 def parse_ids(spec: str | tuple[int, ...] | list[int]) -> list[int]:
