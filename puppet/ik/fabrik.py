@@ -266,6 +266,7 @@ class FabrikChain:
         tolerance: float = 1e-4,
         max_iterations: int = 10,
         rounds: int = 4,
+        limit_margin: float = 0.3,
     ) -> None:
         if len(joints) < 2:
             raise ValueError("fabrik: a chain needs at least two joints")
@@ -284,6 +285,15 @@ class FabrikChain:
         for i, r in enumerate(n_rot):
             self.fabrik.cone_cos[i] = self.cone_cos if len(r) == 3 and i > 0 else None
         self.limit_bound = False
+        # DLS mode lasts while a dof is within ``limit_margin`` of its range from a
+        # limit: from there FABRIK's points, blind to limits, mostly ask for a
+        # pose the limits clip again, and the tick pays for FABRIK and DLS both.
+        self._near_limit = [
+            (d.index, d.lower + m, d.upper - m)
+            for j in self.joints
+            for d in kin.dofs[j]
+            for m in [max(1e-6, limit_margin * (d.upper - d.lower))]
+        ]
         # Per bone: its rotation dofs' q indices, and the local rotation last
         # written with the values it was written from (reused while they hold).
         self._rot_dofs = [[d.index for d in r] for r in n_rot]
@@ -342,18 +352,14 @@ class FabrikChain:
         return converged
 
     def _finish(self, target: Vec, deadline: float, total: int) -> bool:
-        """DLS from here; stays in this mode while the solution rests on a limit."""
+        """DLS from here; stays in this mode while the solution is near a limit."""
         kin = self.kin
         self.finish.goals[0].position = target
         converged = self.finish.solve(deadline)
         self.iterations = total + self.finish.iterations
         self.error = self.finish.error
         q = kin.q
-        self.limit_bound = any(
-            q[d.index] <= d.lower + 1e-6 or q[d.index] >= d.upper - 1e-6
-            for j in self.joints
-            for d in kin.dofs[j]
-        )
+        self.limit_bound = any(q[i] <= lo or q[i] >= hi for i, lo, hi in self._near_limit)
         return converged
 
     def _points_from_pose(self) -> None:

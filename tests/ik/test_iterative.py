@@ -153,6 +153,33 @@ def test_fabrik_chain_on_spine_stays_in_limits_and_converges_over_ticks() -> Non
         assert math.isclose(d, rot.norm(kin.offset[j]), abs_tol=1e-12)
 
 
+def test_fabrik_chain_stays_in_dls_mode_only_near_a_limit() -> None:
+    sk = humanoid()
+    kin = RigKinematics(sk)
+    q = [float(v) for v in sk.rest_q]
+    joints = sk.chain("spine", "head")
+    chain = FabrikChain(kin, joints, limit_margin=0.3)
+    kin.begin(q)
+    top = kin.world(joints[-1])[1]
+    # Far to the side: the limits hold the chain back, the finish is DLS.
+    for k in range(30):
+        kin.begin(q)
+        chain.solve((top[0] + 0.01 * k, top[1] - 0.002 * k, top[2]))
+        assert within_limits(kin)
+    assert chain.limit_bound
+    near = [
+        d for j in joints for d in kin.dofs[j]
+        if min(q[d.index] - d.lower, d.upper - q[d.index]) < 0.3 * (d.upper - d.lower)
+    ]  # fmt: skip
+    assert near  # the mode's rule: some dof within the margin of a limit
+    # Back to the rest pose's reach: away from every limit, FABRIK again.
+    for _ in range(30):
+        kin.begin(q)
+        chain.solve(top)
+    assert chain.error < 1e-3 and within_limits(kin)
+    assert not chain.limit_bound
+
+
 # -- CCD ----------------------------------------------------------------------
 
 
