@@ -11,6 +11,12 @@ For N = 10 and 30 servos at 1 and 4 Mbaud:
 * ``dxl_ratio_n{N}_{1m|4m}`` — read / limit (target ≥ 0.9);
 * ``dxl_sdk_hz_n{N}_{1m|4m}`` — the plain ``GroupSyncRead.txRxPacket`` loop of
   the SDK's examples, same emulator, same run (target: read ≥ 1.5× this);
+* ``dxl_io_hz_n{N}_{1m|4m}`` — the floor this machine allows: a loop that only
+  writes the request and reads the reply's bytes (no validation, no samples),
+  same emulator, same run; ``dxl_ratio_io_n{N}_{1m|4m}`` — read / that. What
+  separates ``dxl_io_hz`` from the wire limit is the operating system waking
+  two processes per cycle through a pty (tens to hundreds of µs on a shared
+  VM), not the driver;
 * ``dxl_cpu_us_per_cycle`` — the driver thread's CPU time per cycle, N = 10 at
   4 Mbaud (target ≤ 50 µs), and ``dxl_cpu_per_ref`` — the same over
   ``benchmarks.core.python_reference_us()`` measured in this run
@@ -89,6 +95,32 @@ def _ours(path: str, n: int, baud: int, seconds: float) -> tuple[float, float]:
     return full / wall, cpu / max(cycles, 1) * 1e6
 
 
+def _io_floor(path: str, n: int, seconds: float) -> float:
+    """Cycles/s of bare I/O: write the Fast Sync Read, block until the reply's bytes are in."""
+    import os
+    import select
+    import tty
+
+    request = p.sync_read(132, 4, list(range(1, n + 1)), fast=True)
+    size = 8 + 8 * n
+    fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        tty.setraw(fd)
+        poller = select.poll()
+        poller.register(fd, select.POLLIN)
+        ok = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            os.write(fd, request)
+            got = 0
+            while got < size and poller.poll(50):
+                got += len(os.read(fd, size - got))
+            ok += got == size
+        return ok / (time.perf_counter() - t0)
+    finally:
+        os.close(fd)
+
+
 def _sdk(path: str, n: int, baud: int, seconds: float) -> float:
     import dynamixel_sdk as sdk
     import dynamixel_sdk.port_handler as port_handler
@@ -126,9 +158,12 @@ def run(quick: bool = False) -> dict[str, float | int]:
         try:
             hz, cpu = _ours(str(emu.link), n, baud, seconds)
             sdk_hz = _sdk(str(emu.link), n, baud, seconds)
+            io_hz = _io_floor(str(emu.link), n, seconds)
         finally:
             emu.stop()
         lim = limit_hz(n, baud)
+        out[f"dxl_io_hz_n{n}_{tag}"] = round(io_hz, 1)
+        out[f"dxl_ratio_io_n{n}_{tag}"] = round(hz / io_hz, 3)
         out[f"dxl_read_hz_n{n}_{tag}"] = round(hz, 1)
         out[f"dxl_limit_hz_n{n}_{tag}"] = round(lim, 1)
         out[f"dxl_ratio_n{n}_{tag}"] = round(hz / lim, 3)

@@ -23,6 +23,7 @@ import tempfile
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,7 +87,10 @@ class BusMockOptions:
     )
     by_id_dir: str = opt("", doc="folder for the by-id link (default a temp folder)")
     spin_us: float = opt(
-        0.0, min=0, doc="busy-wait the last µs before a reply (precise; burns a core)"
+        0.0,
+        min=0,
+        doc="busy-wait the last µs before a reply, plus how late sleeps have been waking "
+        "(precise; burns a core)",
     )
     process: bool = opt(
         False, doc="run the bus in a child process (its timing does not share our GIL)"
@@ -330,7 +334,7 @@ class DynamixelBusMock:
         buf = bytearray()
         bus_free = 0.0  # when the last reply finished on the wire
         arrived = 0.0
-        spin = self.options.spin_us * 1e-6
+        wait = _Waiter(self.options.spin_us * 1e-6)
         while not self._stop.is_set():
             if self._schedule and self.now() >= self._schedule[0][0]:
                 self._apply_schedule()
@@ -387,7 +391,7 @@ class DynamixelBusMock:
                     replies = self.bus.handle(t_in - self.t0, pkt)
                 for r in replies:
                     due = t_in + r.at
-                    _wait_until(due, spin)
+                    wait.until(due)
                     try:
                         os.write(master, r.data)
                     except OSError:
@@ -412,10 +416,38 @@ class DynamixelBusMock:
             os.read(self._wake_r, 64)
 
 
-def _wait_until(deadline: float, spin: float) -> None:
-    delay = deadline - time.perf_counter() - spin
-    if delay > 0:
-        time.sleep(delay)
-    if spin > 0:
-        while time.perf_counter() < deadline:
-            pass
+class _Waiter:
+    """Sleep, then busy-wait the last stretch before a reply is due.
+
+    With ``spin`` > 0 the stretch is ``spin`` plus how late recent sleeps woke
+    (their 90th percentile): on a busy machine a sleep can overshoot by more
+    than a fixed margin, and the reply would then be late by that much. Without
+    ``spin`` it only sleeps.
+    """
+
+    def __init__(self, spin: float, window: int = 64, cap: float = 2e-3) -> None:
+        self.spin = spin
+        self.cap = cap
+        self.margin = spin
+        self._late: deque[float] = deque(maxlen=window)
+        self._count = 0
+
+    def until(self, deadline: float) -> None:
+        clock = time.perf_counter
+        wake = deadline - self.margin
+        delay = wake - clock()
+        if delay > 0:
+            time.sleep(delay)
+            if self.spin > 0:
+                self._learn(clock() - wake)
+        if self.spin > 0:
+            while clock() < deadline:
+                pass
+
+    def _learn(self, late: float) -> None:
+        self._late.append(late)
+        self._count += 1
+        if self._count % 16 == 0:  # re-rank now and then: a sort per reply costs more
+            ranked = sorted(self._late)
+            p90 = ranked[int(0.9 * (len(ranked) - 1))]
+            self.margin = self.spin + min(max(p90, 0.0), self.cap)
