@@ -140,7 +140,6 @@ class ServoState:
     stale: bool = False
     fault: str = ""
     next_probe: float = 0.0
-    last_value: float = math.nan
     decode: Any = None
     ids: list[str] = field(default_factory=list)
     unpack: Any = None  # the block's Struct.unpack_from
@@ -194,6 +193,9 @@ class DynamixelDriver(DriverBase):
         self._fast_wire = 0.0
         self._fast_unpack: Any = None  # all the blocks of a clean reply at once
         self._fast_servos: list[tuple[ServoState, int]] = []  # (servo, values in its block)
+        self._fast_states: list[ServoState] = []
+        # position only: (channel, zero, scale) per servo, in reply order
+        self._fast_positions: list[tuple[str, float, float]] | None = None
         self._dirty = False
 
     # -- channels ------------------------------------------------------------------
@@ -363,6 +365,12 @@ class DynamixelDriver(DriverBase):
                 fmt += "2x" + block.format.lstrip("<") + "2x"
                 self._fast_servos.append((st, len(block.unpack(bytes(block.size)))))
             self._fast_unpack = struct.Struct(fmt).unpack
+            self._fast_states = [st for st, _ in self._fast_servos]
+            self._fast_positions = (
+                [(st.ids[0], st.zero, st.scale) for st in self._fast_states]
+                if all(width == 1 for _, width in self._fast_servos)
+                else None
+            )
             self._fast_timeout = self._link().timeout_for(
                 len(self._request), self._fast.size, MAX_RETURN_DELAY_S
             )
@@ -551,13 +559,22 @@ class DynamixelDriver(DriverBase):
     def _accept_all(self, buf: bytes, now: float, out: list[Sample]) -> None:
         """Every servo of a clean Fast Sync/Bulk Read reply: one unpack for all of them."""
         raw = self._fast_unpack(buf)
+        if self._fast_positions is not None:  # position only: one value per servo
+            for st in self._fast_states:
+                st.reads += 1
+                if st.misses:
+                    st.misses = 0
+            out += [
+                _tuple_new(Sample, (channel, (value - zero) * scale, None, now))
+                for (channel, zero, scale), value in zip(self._fast_positions, raw)
+            ]
+            return
         k = 0
         for st, width in self._fast_servos:
             st.reads += 1
             if st.misses:
                 st.misses = 0
             pos = (raw[k + st.position_index] - st.zero) * st.scale
-            st.last_value = pos
             out.append(_sample(st.ids[0], pos, now))
             for channel, index, scale in st.extra:
                 out.append(_sample(channel, raw[k + index] * scale, now))
@@ -571,7 +588,6 @@ class DynamixelDriver(DriverBase):
             st.stale = False
             self._rebuild_later()
         pos = (raw[st.position_index] - st.zero) * st.scale
-        st.last_value = pos
         out.append(_sample(st.ids[0], pos, now))
         for channel, index, scale in st.extra:
             out.append(_sample(channel, raw[index] * scale, now))

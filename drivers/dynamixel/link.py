@@ -228,6 +228,9 @@ class FastSyncReply:
             self._segments.append((dxl_id, idx, per))
             idx += per + 1
         self._full = struct.Struct(f">{self.size // 2}H") if self._words else None
+        # each segment's CRC as a number (little-endian, as sent), for clean()
+        crc_fmt = "<8x" + "".join(f"{2 * per}xH" for _, _, per in self._segments)
+        self._crcs = struct.Struct(crc_fmt).unpack_from
 
     def clean(self, buf: bytes) -> bool:
         """True when ``buf`` is the whole reply, every CRC and ID right, no error bits.
@@ -244,7 +247,8 @@ class FastSyncReply:
             return False
         t16 = p.crc_table16()
         crc = self._crc_head
-        for dxl_id, idx, per in self._segments:
+        # the CRCs as sent (little-endian) and, as words of the stream, big-endian
+        for (dxl_id, idx, per), sent in zip(self._segments, self._crcs(buf)):
             if words[idx] != dxl_id:
                 return False
             if per == 3:
@@ -252,10 +256,9 @@ class FastSyncReply:
             else:
                 for w in words[idx : idx + per]:
                     crc = t16[crc ^ w]
-            sent = words[idx + per]
-            if (((crc & 0xFF) << 8) | (crc >> 8)) != sent:
+            if crc != sent:
                 return False
-            crc = t16[crc ^ sent]
+            crc = t16[crc ^ words[idx + per]]
         self.error_bits = 0
         return True
 
