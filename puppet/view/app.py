@@ -90,7 +90,7 @@ def window_loop(source: Any, init: Any) -> dict[str, float]:
     """The child's main thread: a glfw window drawing ``source.mailbox`` (see ``proc``)."""
     import moderngl
 
-    from puppet.view.proc import frame_summary
+    from puppet.view.proc import WARM_UP_FRAMES, delivered_fps, frame_summary
 
     glfw = _glfw()
     section = init.section
@@ -115,7 +115,9 @@ def window_loop(source: Any, init: Any) -> dict[str, float]:
         frame_budget = 1.0 / section.fps
         frames = 0
         times: list[float] = []
+        starts: list[float] = []
         last = time.perf_counter()
+        due = last
         while not glfw.window_should_close(window) and not source.closed:
             glfw.poll_events()
             now = time.perf_counter()
@@ -129,17 +131,30 @@ def window_loop(source: Any, init: Any) -> dict[str, float]:
                 glfw.swap_buffers(window)
                 source.frame_drawn()
             times.append(time.perf_counter() - now)
+            starts.append(now)
             frames += 1
             if init.max_frames is not None and frames >= init.max_frames:
                 break
-            # Without vsync (Xvfb, some drivers) cap the rate instead of spinning.
-            spare = frame_budget - (time.perf_counter() - now)
+            # Without vsync (Xvfb, some drivers) cap the rate instead of spinning. Frames
+            # are due on a fixed grid, so a sleep that wakes late or a slow frame shortens
+            # the next wait instead of lowering the rate; a whole frame behind, the grid
+            # starts afresh (no burst of frames to catch up).
+            due += frame_budget
+            spare = due - time.perf_counter()
             if spare > 0:
                 time.sleep(spare)
+            elif spare < -frame_budget:
+                due = time.perf_counter()
         closed = bool(glfw.window_should_close(window))
         viewer.renderer.release()
         glfw.destroy_window(window)
-        return {**frame_summary(times), "closed_by_user": float(closed)}
+        summary = frame_summary(times[WARM_UP_FRAMES:])
+        return {
+            **summary,
+            **delivered_fps(starts[WARM_UP_FRAMES:]),
+            "frames": frames,
+            "closed_by_user": float(closed),
+        }
     finally:
         glfw.terminate()
 

@@ -178,11 +178,15 @@ def _times(args: argparse.Namespace, count: int) -> list[float]:
 
 def _render(source: Source, args: argparse.Namespace, size: tuple[int, int]) -> list[Path]:
     from puppet.view.headless import OffscreenRenderer, save_png
-    from puppet.view.mesh import character_mesh
+    from puppet.view.mesh import MESH_RESOLUTION, character_mesh
     from puppet.view.renderer import Scene
 
     section = source.section
-    mesh = None if args.bones else character_mesh(source.skeleton, section.resolution)
+    mesh = (
+        None
+        if args.bones
+        else character_mesh(source.skeleton, section.resolution or MESH_RESOLUTION)
+    )
     off = OffscreenRenderer(source.skeleton, mesh, size)
     layers = off.renderer.layers
     layers.mesh = section.mesh and not args.bones

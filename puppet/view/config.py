@@ -30,6 +30,7 @@ from puppet.config.schema import Where, opt, parse, suggest
 from puppet.rig.skeleton import Skeleton
 from puppet.view.camera import TILT_LIMIT, CameraPath, Light, OrbitCamera
 from puppet.view.interp import Track
+from puppet.view.mesh import MESH_RESOLUTION, SOFTWARE_MESH_RESOLUTION
 
 Vec3 = tuple[float, float, float]
 Key4 = tuple[float, float, float, float]
@@ -88,7 +89,13 @@ class ViewSection:
     grid: bool = True
     axes: bool = True
     targets: bool = True
-    resolution: int = opt(3, min=1, max=32, doc="character mesh tessellation")
+    resolution: int | None = opt(
+        None,
+        min=1,
+        max=32,
+        doc=f"character mesh tessellation (default {MESH_RESOLUTION}; {SOFTWARE_MESH_RESOLUTION} "
+        "in a live view on a software rasteriser, where drawing takes the CPU)",
+    )
     hud: bool = True
     hud_channels: tuple[str, ...] = ()
     camera: OrbitOptions = field(default_factory=OrbitOptions)

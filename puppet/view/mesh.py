@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -280,6 +281,21 @@ def skin_cpu(mesh: Mesh, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = np.einsum("nij,nj->ni", blended[:, :3, :3], mesh.normals.astype(float))
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
     return p, n
+
+
+MESH_RESOLUTION = 3  # ≈ 8k triangles on the demo rig
+# A software rasteriser (no GPU) spends about 0.7 µs of CPU per triangle: at 60 fps
+# the default mesh takes half a core, 2 (≈ 4k triangles) about a third.
+SOFTWARE_MESH_RESOLUTION = 2
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swiftshader", "swrast", "software")
+
+
+def live_mesh_resolution(gl: Any) -> int:
+    """The tessellation a live view uses when the config does not set one."""
+    renderer = str(getattr(gl, "info", {}).get("GL_RENDERER", "")).lower()
+    if any(name in renderer for name in SOFTWARE_RENDERERS):
+        return SOFTWARE_MESH_RESOLUTION
+    return MESH_RESOLUTION
 
 
 def resolution_for(skeleton: Skeleton, triangles: int) -> int:

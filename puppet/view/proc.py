@@ -331,6 +331,17 @@ def _offscreen(source: _ChildSource, init: ViewInit) -> dict[str, float]:
     return frame_summary(times)
 
 
+# The first frames compile shaders and fill caches: not the steady cost.
+WARM_UP_FRAMES = 3
+
+
+def delivered_fps(starts: Sequence[float]) -> dict[str, float]:
+    """Frames actually shown per second, from the frames' start times."""
+    if len(starts) < 2 or starts[-1] <= starts[0]:
+        return {}
+    return {"fps": (len(starts) - 1) / (starts[-1] - starts[0])}
+
+
 def frame_summary(times: Sequence[float]) -> dict[str, float]:
     if not times:
         return {"frames": 0}

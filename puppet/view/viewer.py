@@ -21,7 +21,7 @@ from puppet.view.camera import Camera
 from puppet.view.config import DEFAULT, ViewSection
 from puppet.view.geometry import targets_from_values
 from puppet.view.hud import RecordState, hud_lines, rasterize
-from puppet.view.mesh import character_mesh, rest_world
+from puppet.view.mesh import character_mesh, live_mesh_resolution, rest_world
 from puppet.view.renderer import Renderer, Scene
 
 HUD_PERIOD_S = 0.1  # text is re-rasterised at 10 Hz; the 3D view every frame
@@ -57,7 +57,9 @@ class Viewer:
     ) -> None:
         self.skeleton = skeleton
         self.section = section
-        mesh = character_mesh(skeleton, mesh_resolution or section.resolution)
+        mesh = character_mesh(
+            skeleton, mesh_resolution or section.resolution or live_mesh_resolution(gl)
+        )
         self.renderer = Renderer(gl, skeleton, mesh)
         layers = self.renderer.layers
         layers.mesh, layers.bones, layers.grid = section.mesh, section.bones, section.grid

@@ -110,3 +110,15 @@ def test_triangles_are_wound_counter_clockwise_outward(skeleton: Skeleton) -> No
     assert area.min() > 1e-10  # no degenerate triangles padding the count
     outward = (face * mesh.normals[mesh.indices].mean(axis=1)).sum(axis=1)
     assert np.all(outward > 0)
+
+
+def test_live_view_uses_a_lighter_mesh_on_a_software_rasteriser() -> None:
+    from types import SimpleNamespace
+
+    from puppet.view.mesh import MESH_RESOLUTION, SOFTWARE_MESH_RESOLUTION, live_mesh_resolution
+
+    llvmpipe = SimpleNamespace(info={"GL_RENDERER": "llvmpipe (LLVM 15.0.7, 256 bits)"})
+    gpu = SimpleNamespace(info={"GL_RENDERER": "NVIDIA GeForce RTX 3070/PCIe/SSE2"})
+    assert live_mesh_resolution(llvmpipe) == SOFTWARE_MESH_RESOLUTION < MESH_RESOLUTION
+    assert live_mesh_resolution(gpu) == MESH_RESOLUTION
+    assert live_mesh_resolution(SimpleNamespace()) == MESH_RESOLUTION  # no info: full detail
