@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 from puppet.ik import rot
 from puppet.ik.rot import IDENTITY, ZERO, Mat, Vec
 from puppet.rig.skeleton import DofKind, Skeleton
 
 GENERAL = 3  # axis id of a hinge about a non-principal axis
-_LOCKED = 1.0 - 1e-6  # |R entry| past which an Euler decomposition is not trusted exact
+LOCKED = 1.0 - 1e-6  # |R entry| past which an Euler decomposition is not trusted exact
 
 
 class Dof:
@@ -34,6 +35,21 @@ class Dof:
         self.axis_id = principal[0] if principal and axis[principal[0]] > 0 else GENERAL
         self.lower = lower
         self.upper = upper
+
+
+class BallPlan(NamedTuple):
+    """A ball joint's Euler decomposition as flat indices (see ``rot.euler_from_mat``):
+    with (i, j, k) its axis order, the middle angle is asin(sign · R[ik]), the
+    first atan2(−sign · R[jk], R[kk]), the last atan2(−sign · R[ij], R[ii])."""
+
+    sign: float
+    ik: int  # also the entry that nears ±1 at gimbal lock
+    jk: int
+    kk: int
+    ij: int
+    ii: int
+    dofs: tuple[int, int, int]  # q indices of the three angles
+    limits: tuple[float, float, float, float, float, float]  # lower, upper of each
 
 
 class RigKinematics:
@@ -175,6 +191,20 @@ class RigKinematics:
                 )
         return (r0, r1, r2, r3, r4, r5, r6, r7, r8), p
 
+    def ball_plan(self, joint: int) -> BallPlan | None:
+        """What an inlined ``set_local_rotation`` of a ball joint needs (None for others)."""
+        rots, order = self._rot_layout[joint]
+        if not order:
+            return None
+        i, j, k = ("xyz".index(order[0]), "xyz".index(order[1]), "xyz".index(order[2]))
+        sign = 1.0 if (j - i) % 3 == 1 else -1.0
+        a, b, c = rots
+        return BallPlan(
+            sign, 3 * i + k, 3 * j + k, 3 * k + k, 3 * i + j, 3 * i + i,
+            (a.index, b.index, c.index),
+            (a.lower, a.upper, b.lower, b.upper, c.lower, c.upper),
+        )  # fmt: skip
+
     def local_rotation(self, joint: int, q: Sequence[float]) -> Mat:
         return self.compose(joint, IDENTITY, ZERO, q)[0]
 
@@ -199,7 +229,7 @@ class RigKinematics:
             qc = c.lower if z < c.lower else c.upper if z > c.upper else z
             q[ia], q[ib], q[ic] = qa, qb, qc
             # False for NaN too
-            return qa == x and qb == y and qc == z and abs(r[self._gimbal_entry[joint]]) < _LOCKED
+            return qa == x and qb == y and qc == z and abs(r[self._gimbal_entry[joint]]) < LOCKED
         if len(rots) == 1:
             d = rots[0]
             q[d.index] = min(max(hinge_angle(r, d.axis, q[d.index]), d.lower), d.upper)

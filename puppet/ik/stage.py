@@ -73,6 +73,8 @@ class _Goal:
         self.position: Vec = rot.ZERO
         self.orientation: Mat | None = None
         self.stamp = -1
+        # values index of ik.<name>.on (pins)
+        self.on_index = first + 3 + (3 if spec.orientation else 0) if spec.pin else -1
 
     def names(self) -> list[str]:
         n = self.spec.name
@@ -130,6 +132,9 @@ class _Item:
     key: object = None
     last: tuple[bool, float, int] = (True, 0.0, 0)
     analytic = True  # one-shot solve: re-running on the same inputs gives the same pose
+    early_warm = False  # its warm start may be written before any item runs (see solve)
+    pins: Sequence[_Goal] = ()  # its pin goals
+    warm_stamp = -1  # the tick whose early pass wrote its warm start
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         raise NotImplementedError
@@ -322,6 +327,48 @@ def _reads(item: _Item) -> set[int]:
     return out
 
 
+def _goals_of(item: _Item) -> list[_Goal]:
+    pole = item.pole_goal if isinstance(item, _ChainItem) else None
+    return [g for g in (item.goal, *item.extra, pole) if g is not None]
+
+
+def _reads_any(item: _Item, kin: RigKinematics) -> set[int]:
+    """Every joint whose world transform ``item`` may read while it runs: its
+    chain and goal joints with their ancestors, goal spaces, sources."""
+    sk = kin.skeleton
+    joints = {item.top} | _reads(item)
+    if isinstance(item, _ChainItem):
+        joints.add(sk.index[item.spec.tip])
+    for g in _goals_of(item):
+        joints.add(g.joint)
+    out: set[int] = set()
+    for j in joints:
+        while j >= 0 and j not in out:
+            out.add(j)
+            j = kin.parent[j]
+    return out
+
+
+def _mark_early_warm(items: list[_Item], kin: RigKinematics) -> None:
+    """Which items may have their warm start written before the tick's first solve.
+
+    Writing it early moves the joints below the item's dofs before the items
+    ahead of it in order run (and before its own goals are placed), so it is
+    allowed only where none of those reads anything that moves (in particular,
+    never where two items share dofs)."""
+    owner = kin.skeleton.dof_joint
+    read_so_far: set[int] = set()
+    for item in items:
+        moved: set[int] = set()
+        for d in item.dofs:
+            moved |= kin.subtree[int(owner[d])]
+        # its own goals' spaces are read before its warm start, too
+        own = {g.space for g in (item.goal, *item.extra) if g is not None and g.space >= 0}
+        item.early_warm = not (moved & (read_so_far | own))
+        item.pins = [g for g in _goals_of(item) if g.spec.pin]
+        read_so_far |= _reads_any(item, kin)
+
+
 def _solve_order(items: list[_Item], kin: RigKinematics) -> list[_Item]:
     """Ancestors first; an item that reads a joint runs after the items moving it."""
     depth = kin.skeleton.depth
@@ -383,6 +430,7 @@ class IkStage:
             defaults.append(con.weight)
             items.append(item)
         self.items = _solve_order(items, self.kin)
+        _mark_early_warm(self.items, self.kin)
         self._written = sorted({d for item in self.items for d in item.dofs})
         self.coordinates: tuple[str, ...] = tuple(names)
         self.values = np.array(defaults, dtype=float)
@@ -437,9 +485,25 @@ class IkStage:
         if not math.isfinite(sum(values)):
             values = [v if math.isfinite(v) else d for v, d in zip(values, self._default_list)]
         kin = self.kin
-        kin.begin(q)
+        # Warm starts written all at once, before the cache is filled: no item's
+        # writes then invalidate transforms another already composed. Not for an
+        # item that is off this tick, nor one whose pin is released or latches
+        # now (a latch plants the effector where the pose before its warm start
+        # puts it); those go the per-item way below.
         self._stamp += 1
         stamp = self._stamp
+        for item in self.items:
+            warm = item.warm
+            if (
+                warm is not None
+                and item.early_warm
+                and values[item.weight_index] > 0.0
+                and all(g.latched is not None and values[g.on_index] >= 0.5 for g in item.pins)
+            ):
+                for d, v in zip(item.dofs, warm):
+                    q[d] = v
+                item.warm_stamp = stamp
+        kin.begin(q)
         reports: list[ChainReport] = []
         all_ok = True
         worst = 0.0
@@ -457,7 +521,7 @@ class IkStage:
             for g in item.extra:
                 g.evaluate(values, stamp)
             warm = item.warm
-            if warm is not None and [q[d] for d in dofs] != warm:
+            if warm is not None and item.warm_stamp != stamp and [q[d] for d in dofs] != warm:
                 for d, v in zip(dofs, warm):  # warm start from this chain's last solution
                     q[d] = v
                 kin.forget(item.top)

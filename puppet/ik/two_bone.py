@@ -17,8 +17,11 @@ from __future__ import annotations
 import math
 
 from puppet.ik import rot
-from puppet.ik.kin import RigKinematics
+from puppet.ik.kin import LOCKED, RigKinematics
 from puppet.ik.rot import Vec
+
+_TAU = 2.0 * math.pi
+_QUARTER_TURN_SQ = (0.5 * math.pi) ** 2
 
 
 def soft_reach(d: float, d_max: float, soft: float) -> float:
@@ -127,6 +130,12 @@ class TwoBoneChain:
         self._f2: Vec | None = None
         self.pole = pole if pole is not None else self._natural_pole()
         self.error = 0.0
+        # for the inlined solve
+        self._o_root = kin.offset[root]
+        self._cos_phi, self._sin_phi = math.cos(self.phi), math.sin(self.phi)
+        self._lo, self._hi = lo, hi
+        self._side_eps = 1e-6 * math.sqrt(self.l1sq)
+        self._plan = kin.ball_plan(root)
 
     def _natural_pole(self) -> Vec:
         """Where the elbow points when bent a little from rest, in the root parent's frame."""
@@ -143,48 +152,88 @@ class TwoBoneChain:
 
         ``pole``: bend direction in world space (default: the configured pole,
         which lives in the root parent's frame and so moves with the body).
+
+        Written out inline (it runs for every limb every tick): the root's
+        position, the elbow's cos/sin from the acos it solves, and the root's
+        Euler angles for the common case (away from gimbal lock, the nearest
+        solution within a quarter turn and within limits); anything else goes
+        through :meth:`RigKinematics.set_local_rotation`.
         """
         kin, q = self.kin, self.kin.q
+        sqrt = math.sqrt
         r_pp, p_pp = kin.base(self.root)
-        p_root = rot.add(p_pp, rot.apply(r_pp, kin.offset[self.root]))
-        w = rot.apply_t(r_pp, rot.sub(target, p_root))  # in the root parent's frame
-        d_want = rot.norm(w)
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = r_pp
+        ox, oy, oz = self._o_root
+        p_root = (
+            p_pp[0] + a0 * ox + a1 * oy + a2 * oz,
+            p_pp[1] + a3 * ox + a4 * oy + a5 * oz,
+            p_pp[2] + a6 * ox + a7 * oy + a8 * oz,
+        )
+        tx, ty, tz = target[0] - p_root[0], target[1] - p_root[1], target[2] - p_root[2]
+        # in the root parent's frame
+        wx, wy, wz = (
+            a0 * tx + a3 * ty + a6 * tz,
+            a1 * tx + a4 * ty + a7 * tz,
+            a2 * tx + a5 * ty + a8 * tz,
+        )
+        d_want = sqrt(wx * wx + wy * wy + wz * wz)
         d = soft_reach(d_want, self.d_max, self.soft)
-        d = max(d, self.d_min)
-        # Elbow: A cos θ + B sin θ = rhs
-        h = self.hinge
+        if d < self.d_min:
+            d = self.d_min
+        # Elbow: A cos θ + B sin θ = rhs, θ = φ + branch · acos(c)
+        hi = self.hinge.index
+        q_h = q[hi]
+        ct = st = 0.0
         if self.R > 1e-12:
             rhs = (d * d - self.l1sq - self.l2sq) * 0.5 - self.C
             c = max(-1.0, min(1.0, rhs / self.R))
             theta = self.phi + self.branch * math.acos(c)
+            sb = self.branch * sqrt(1.0 - c * c)  # sin of branch · acos(c)
+            ct = self._cos_phi * c - self._sin_phi * sb
+            st = self._sin_phi * c + self._cos_phi * sb
         else:
-            theta = q[h.index]
-        theta = min(max(rot.wrap_near(theta, q[h.index]), h.lower), h.upper)
-        q[h.index] = theta
+            theta = q_h
+        theta += _TAU * round((q_h - theta) / _TAU)  # nearest the last value
+        if theta < self._lo or theta > self._hi or self.R <= 1e-12:
+            theta = min(max(theta, self._lo), self._hi)
+            ct, st = math.cos(theta), math.sin(theta)
+        q[hi] = theta
         # Root: the frame (reach, bend plane) at the solved elbow → the wanted one.
         # v = o_m + R_k(θ) o_t, expanded (Rodrigues) with the constant parts precomputed.
-        ct, st = math.cos(theta), math.sin(theta)
         vb, vc, vs = self._v_const, self._v_cos, self._v_sin
-        v = (vb[0] + vc[0] * ct + vs[0] * st, vb[1] + vc[1] * ct + vs[1] * st,
-             vb[2] + vc[2] * ct + vs[2] * st)  # fmt: skip
-        e1 = rot.normalize(v)
+        vx = vb[0] + vc[0] * ct + vs[0] * st
+        vy = vb[1] + vc[1] * ct + vs[1] * st
+        vz = vb[2] + vc[2] * ct + vs[2] * st
+        v_len = sqrt(vx * vx + vy * vy + vz * vz)
+        if v_len < rot.EPS:
+            x0, x1, x2 = 1.0, 0.0, 0.0
+        else:
+            x0, x1, x2 = vx / v_len, vy / v_len, vz / v_len  # e1
         kx, ky, kz = self.k
-        ke = kx * e1[0] + ky * e1[1] + kz * e1[2]
-        e3 = rot.normalize((kx - ke * e1[0], ky - ke * e1[1], kz - ke * e1[2]), self._perp)
-        e2 = rot.cross(e3, e1)
+        ke = kx * x0 + ky * x1 + kz * x2
+        z0, z1, z2 = kx - ke * x0, ky - ke * x1, kz - ke * x2  # e3
+        zn = sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+        if zn < rot.EPS:
+            z0, z1, z2 = self._perp
+        else:
+            z0, z1, z2 = z0 / zn, z1 / zn, z2 / zn
+        y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # e2 = e3 × e1
         om = self.om
-        m_side = om[0] * e2[0] + om[1] * e2[1] + om[2] * e2[2]
-        if abs(m_side) > 1e-6 * math.sqrt(self.l1sq):
+        m_side = om[0] * y0 + om[1] * y1 + om[2] * y2
+        if abs(m_side) > self._side_eps:
             self.side = 1.0 if m_side > 0.0 else -1.0
         elif self.side == 0.0:
             self.side = 1.0
         if d_want > 1e-12:
-            f1 = (w[0] / d_want, w[1] / d_want, w[2] / d_want)
+            f1: Vec = (wx / d_want, wy / d_want, wz / d_want)
         else:  # target on the root: reach down
             f1 = rot.apply_t(r_pp, (0.0, -1.0, 0.0))
+        fa, fb, fc = f1
         pole_p = rot.apply_t(r_pp, pole) if pole is not None else self.pole
-        p_perp = rot.reject(pole_p, f1)
-        pn = rot.norm(p_perp)
+        pd = pole_p[0] * fa + pole_p[1] * fb + pole_p[2] * fc
+        p_perp = (pole_p[0] - pd * fa, pole_p[1] - pd * fb, pole_p[2] - pd * fc)
+        pn = sqrt(p_perp[0] * p_perp[0] + p_perp[1] * p_perp[1] + p_perp[2] * p_perp[2])
+        f2: Vec
         if pn > 1e-6:
             sd = self.side / pn
             f2 = (p_perp[0] * sd, p_perp[1] * sd, p_perp[2] * sd)
@@ -195,25 +244,46 @@ class TwoBoneChain:
         else:
             f2 = rot.any_perpendicular(f1)
         self._f2 = f2
-        f3 = rot.cross(f1, f2)
-        # F · Eᵀ = f1 e1ᵀ + f2 e2ᵀ + f3 e3ᵀ
-        a0, a1, a2 = f1
         b0, b1, b2 = f2
-        c0, c1, c2 = f3
-        x0, x1, x2 = e1
-        y0, y1, y2 = e2
-        z0, z1, z2 = e3
+        c0, c1, c2 = fb * b2 - fc * b1, fc * b0 - fa * b2, fa * b1 - fb * b0  # f3 = f1 × f2
+        # F · Eᵀ = f1 e1ᵀ + f2 e2ᵀ + f3 e3ᵀ
         r_local = (
-            a0 * x0 + b0 * y0 + c0 * z0, a0 * x1 + b0 * y1 + c0 * z1, a0 * x2 + b0 * y2 + c0 * z2,
-            a1 * x0 + b1 * y0 + c1 * z0, a1 * x1 + b1 * y1 + c1 * z1, a1 * x2 + b1 * y2 + c1 * z2,
-            a2 * x0 + b2 * y0 + c2 * z0, a2 * x1 + b2 * y1 + c2 * z1, a2 * x2 + b2 * y2 + c2 * z2,
+            fa * x0 + b0 * y0 + c0 * z0, fa * x1 + b0 * y1 + c0 * z1, fa * x2 + b0 * y2 + c0 * z2,
+            fb * x0 + b1 * y0 + c1 * z0, fb * x1 + b1 * y1 + c1 * z1, fb * x2 + b1 * y2 + c1 * z2,
+            fc * x0 + b2 * y0 + c2 * z0, fc * x1 + b2 * y1 + c2 * z1, fc * x2 + b2 * y2 + c2 * z2,
         )  # fmt: skip
-        exact = kin.set_local_rotation(self.root, r_local, q)
+        exact = False
+        plan = self._plan
+        if plan is not None:  # ball root: Euler angles as rot.euler_from_mat, common case only
+            sign, e_ik, e_jk, e_kk, e_ij, e_ii, (ia, ib, ic), lim = plan
+            rik = sign * r_local[e_ik]
+            if -LOCKED < rik < LOCKED:
+                ea = math.atan2(-sign * r_local[e_jk], r_local[e_kk])
+                eb = math.asin(rik)
+                ec = math.atan2(-sign * r_local[e_ij], r_local[e_ii])
+                na, nb, nc = q[ia], q[ib], q[ic]
+                ea += _TAU * round((na - ea) / _TAU)
+                eb += _TAU * round((nb - eb) / _TAU)
+                ec += _TAU * round((nc - ec) / _TAU)
+                if (
+                    (ea - na) ** 2 + (eb - nb) ** 2 + (ec - nc) ** 2 <= _QUARTER_TURN_SQ
+                    and lim[0] <= ea <= lim[1] and lim[2] <= eb <= lim[3]
+                    and lim[4] <= ec <= lim[5]
+                ):  # fmt: skip
+                    q[ia], q[ib], q[ic] = ea, eb, ec
+                    exact = True
+        if not exact:
+            exact = kin.set_local_rotation(self.root, r_local, q)
         kin.forget(self.root)
-        # Where the tip landed (limits may have held the root): root frame · v.
-        # Within limits the root's local rotation is r_local itself.
-        r_root = rot.mul(r_pp, r_local) if exact else kin.compose(self.root, r_pp, p_pp, q)[0]
+        if exact:
+            # The root's local rotation is r_local, which turns e1 onto f1: the tip
+            # lands on the reach line, |v| from the root (its world frame is left
+            # to be composed when something reads it).
+            self.error = abs(v_len - d_want)
+            return self.error
+        # Limits held the root: where the tip landed is root frame · v.
+        r_root = kin.compose(self.root, r_pp, p_pp, q)[0]
         kin.put(self.root, (r_root, p_root))
-        reached = rot.add(p_root, rot.apply(r_root, v))
+        reached = rot.add(p_root, rot.apply(r_root, (vx, vy, vz)))
         self.error = rot.norm(rot.sub(reached, target))
         return self.error
