@@ -6,6 +6,10 @@ Keys (``puppet bench view --json``):
   triangle skinned mesh at 1280×720 offscreen (EGL), HUD included, draw +
   finish (no read-back); ``view_triangles`` is the mesh's triangle count.
 * ``render_ms_p50`` / ``render_ms_p99`` — per-frame time of that run.
+* ``view_window_fps`` — frames per second the glfw window actually shows (its
+  60 fps cap, the live-view default mesh, the loop feeding its mailbox at
+  250 Hz), on the display in ``DISPLAY`` or else a private Xvfb; absent when
+  neither is there. ``view_window_fps_capable`` — 1 / mean frame time there.
 * ``loop_lateness_us_p99_without_view`` / ``loop_lateness_us_p99_with_view``
   — the demo daemon's loop lateness p99 in windows of equal length, alternately
   without and with the viewer (its own process, offscreen 720p at its 60 fps
@@ -61,6 +65,75 @@ def _fps(config: Any, frames: int) -> dict[str, float]:
         "view_triangles": tris,
         "render_ms_p50": round(summary["render_ms_p50"], 2),
         "render_ms_p99": round(summary["render_ms_p99"], 2),
+    }
+
+
+def _window_fps(config: Any, frames: int) -> dict[str, float]:
+    """Run the real window for ``frames`` frames while a thread feeds its mailbox."""
+    import contextlib
+    import os
+    import shutil
+    import subprocess
+
+    from puppet.rig.fk import ForwardKinematics
+    from puppet.rig.pose import Pose
+    from puppet.sink import Mailbox, SinkContext, Tick
+    from puppet.view.app import run_window
+
+    xvfb = None
+    old = os.environ.get("DISPLAY")
+    if not old:
+        if shutil.which("Xvfb") is None:
+            return {}
+        read_fd, write_fd = os.pipe()
+        xvfb = subprocess.Popen(
+            ["Xvfb", "-displayfd", str(write_fd), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(write_fd,),
+        )  # fmt: skip
+        os.close(write_fd)
+        with os.fdopen(read_fd) as pipe:
+            number = pipe.readline().strip()
+        if not number:
+            xvfb.kill()
+            return {}
+        os.environ["DISPLAY"] = f":{number}"
+    skeleton = config.skeleton()
+    mailbox, pose, fk = Mailbox(), Pose(skeleton), ForwardKinematics(skeleton)
+    stop_feeding = threading.Event()
+    elbow = skeleton.dof_names[0]
+    for name in skeleton.dof_names:
+        if "elbow" in name:
+            elbow = name
+            break
+
+    def feed() -> None:  # the loop's part: a moving pose 250 times a second
+        i = 0
+        while not stop_feeding.is_set():
+            pose.q[skeleton.dof_index[elbow]] = -1.0 - 0.5 * np.sin(i / 50)
+            fk.compute(pose)
+            empty = np.zeros(0)
+            mailbox.put(Tick(i, i / 250, pose.q, pose.world, empty, empty, np.zeros(0, bool)))
+            i += 1
+            time.sleep(0.004)
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        ctx = SinkContext(skeleton, lambda: (), (), None, lambda cb: None)
+        result = run_window(mailbox, ctx, threading.Event(), max_frames=frames)
+    finally:
+        stop_feeding.set()
+        feeder.join(2)
+        if xvfb is not None:
+            os.environ.pop("DISPLAY", None)
+            xvfb.terminate()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                xvfb.wait(5)
+    if "fps" not in result:
+        return {}
+    return {
+        "view_window_fps": round(result["fps"], 1),
+        "view_window_fps_capable": round(result["fps_capable"], 1),
     }
 
 
@@ -126,6 +199,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     config = load(DEMO)
     out: dict[str, float | int] = {}
     out.update(_fps(config, 10 if quick else 60))
+    out.update(_window_fps(config, 30 if quick else 300))
     seconds, pairs = (1.5, 1) if quick else (3.0, 4)
     without, with_view = _lateness_pairs(config, seconds, pairs)
     a, b = float(np.median(without)), float(np.median(with_view))

@@ -24,8 +24,13 @@ def test_quick_run_reports_every_key() -> None:
         "dxl_cpu_per_ref",
         "dxl_read_hz_n10_4m_inproc",
         "dxl_cpu_us_per_cycle_inproc",
+        "dxl_io_hz_n10_4m",
+        "dxl_ratio_io_n10_4m",
     ):
         assert out[key] > 0, key
+    assert out["dxl_ratio_io_n10_4m"] == pytest.approx(
+        out["dxl_read_hz_n10_4m"] / out["dxl_io_hz_n10_4m"], rel=0.01
+    )
     assert out["dxl_ratio_n10_4m"] == pytest.approx(
         out["dxl_read_hz_n10_4m"] / out["dxl_limit_hz_n10_4m"], rel=0.01
     )
