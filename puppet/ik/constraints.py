@@ -22,7 +22,7 @@ import math
 from collections.abc import Sequence
 
 from puppet.ik import rot
-from puppet.ik.kin import RigKinematics
+from puppet.ik.kin import RigKinematics, take_ball_rotation
 from puppet.ik.rot import Mat, Vec
 
 
@@ -65,6 +65,7 @@ class LookAt:
         rest = [float(v) for v in kin.skeleton.rest_q]
         self.rest_local = kin.local_rotation(joint, rest)
         self.rest_aim = rot.apply(self.rest_local, self.aim)  # in the parent's frame
+        self._plan = kin.ball_plan(joint)
         self.error = 0.0
 
     def solve(self, target: Vec, weight: float | None = None) -> float:
@@ -72,20 +73,54 @@ class LookAt:
         kin = self.kin
         w = self.weight if weight is None else weight
         r_par, p_par = kin.base(self.joint)
-        p = rot.add(p_par, rot.apply(r_par, kin.offset[self.joint]))
-        to = rot.sub(target, p)
-        if rot.norm(to) < 1e-9:
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = r_par
+        ox, oy, oz = kin.offset[self.joint]
+        tx = target[0] - (p_par[0] + a0 * ox + a1 * oy + a2 * oz)
+        ty = target[1] - (p_par[1] + a3 * ox + a4 * oy + a5 * oz)
+        tz = target[2] - (p_par[2] + a6 * ox + a7 * oy + a8 * oz)
+        to_len = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if to_len < 1e-9:
             return self.error  # target inside the joint: nothing to aim at
-        want = rot.normalize(rot.apply_t(r_par, to))
-        turn = rot.from_to(self.rest_aim, want)
-        if w < 1.0 or rot.dot(self.rest_aim, want) < self._cos_max:  # partway or capped
+        # the direction to the target in the parent's frame
+        ux, uy, uz = (
+            a0 * tx + a3 * ty + a6 * tz,
+            a1 * tx + a4 * ty + a7 * tz,
+            a2 * tx + a5 * ty + a8 * tz,
+        )
+        un = math.sqrt(ux * ux + uy * uy + uz * uz)
+        want = (ux / un, uy / un, uz / un)
+        hx, hy, hz = self.rest_aim
+        c = hx * want[0] + hy * want[1] + hz * want[2]
+        if c > -0.9:
+            # the least turn from rest_aim onto want without trigonometry:
+            # R = c I + [v]× + v vᵀ / (1 + c), v = rest_aim × want
+            vx, vy, vz = (
+                hy * want[2] - hz * want[1],
+                hz * want[0] - hx * want[2],
+                hx * want[1] - hy * want[0],
+            )
+            k = 1.0 / (1.0 + c)
+            kx, ky = k * vx, k * vy
+            turn: Mat = (
+                c + kx * vx, kx * vy - vz, kx * vz + vy,
+                kx * vy + vz, c + ky * vy, ky * vz - vx,
+                kx * vz - vy, ky * vz + vx, c + k * vz * vz,
+            )  # fmt: skip
+        else:  # near a half turn the axis needs care
+            turn = rot.from_to(self.rest_aim, want)
+        if w < 1.0 or c < self._cos_max:  # partway or capped
             turn = _turn_partway(turn, w, self.max_angle)
-        exact = kin.set_local_rotation(self.joint, rot.mul(turn, self.rest_local), kin.q)
+        r_new = rot.mul(turn, self.rest_local)
+        q = kin.q
+        plan = self._plan
+        exact = plan is not None and take_ball_rotation(plan, r_new, q)
+        if not exact:
+            exact = kin.set_local_rotation(self.joint, r_new, q)
         kin.forget(self.joint)
         if exact:  # within limits the aim is turn · rest_aim, in the parent's frame
             c = rot.dot(rot.apply(turn, self.rest_aim), want)
         else:
-            c = rot.dot(rot.apply(kin.world(self.joint)[0], self.aim), rot.normalize(to))
+            c = rot.dot(rot.apply(kin.world(self.joint)[0], self.aim), rot.normalize((tx, ty, tz)))
         self.error = math.acos(max(-1.0, min(1.0, c)))
         return self.error
 

@@ -19,6 +19,8 @@ from puppet.rig.skeleton import DofKind, Skeleton
 
 GENERAL = 3  # axis id of a hinge about a non-principal axis
 LOCKED = 1.0 - 1e-6  # |R entry| past which an Euler decomposition is not trusted exact
+_TAU = 2.0 * math.pi
+_QUARTER_TURN_SQ = (0.5 * math.pi) ** 2  # as rot.euler_from_mat: nearer than this is the nearest
 
 
 class Dof:
@@ -241,6 +243,33 @@ class RigKinematics:
             q[d.index] = angle
             rest = rot.mul(rot.axis_angle(d.axis, -angle), rest)
         return False
+
+
+def take_ball_rotation(plan: BallPlan, r: Mat, q: list[float]) -> bool:
+    """The common case of :meth:`RigKinematics.set_local_rotation` for a ball joint,
+    as a plain function: writes the Euler angles of ``r`` and returns True when
+    they are taken exactly (away from gimbal lock, the nearest solution within a
+    quarter turn of the current angles, inside the limits); otherwise leaves
+    ``q`` alone and returns False, and the caller goes the general way."""
+    sign, e_ik, e_jk, e_kk, e_ij, e_ii, (ia, ib, ic), lim = plan
+    rik = sign * r[e_ik]
+    if not -LOCKED < rik < LOCKED:  # False for NaN too
+        return False
+    tau = _TAU
+    na, nb, nc = q[ia], q[ib], q[ic]
+    a = math.atan2(-sign * r[e_jk], r[e_kk])
+    b = math.asin(rik)
+    c = math.atan2(-sign * r[e_ij], r[e_ii])
+    a += tau * round((na - a) / tau)
+    b += tau * round((nb - b) / tau)
+    c += tau * round((nc - c) / tau)
+    if (
+        (a - na) ** 2 + (b - nb) ** 2 + (c - nc) ** 2 <= _QUARTER_TURN_SQ
+        and lim[0] <= a <= lim[1] and lim[2] <= b <= lim[3] and lim[4] <= c <= lim[5]
+    ):  # fmt: skip
+        q[ia], q[ib], q[ic] = a, b, c
+        return True
+    return False
 
 
 def hinge_angle(r: Mat, axis: Vec, near: float) -> float:

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from operator import itemgetter
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +30,8 @@ from puppet.ik.rot import Mat, Vec
 from puppet.ik.two_bone import TwoBoneChain
 from puppet.rig.pose import Pose
 from puppet.rig.skeleton import Skeleton
+
+new_tuple = tuple.__new__  # makes a ChainReport without its Python-level __new__
 
 
 class ChainReport(NamedTuple):  # a tuple: cheap to make at every tick
@@ -94,11 +97,20 @@ class _Goal:
             return
         self.stamp = stamp
         kin, i = self.kin, self.first
-        r, p = kin.world(self.space) if self.space >= 0 else (rot.IDENTITY, rot.ZERO)
-        local: Vec = (values[i], values[i + 1], values[i + 2])
+        x, y, z = values[i], values[i + 1], values[i + 2]
         if not self.spec.absolute:
-            local = rot.add(self.rest, local)
-        self.position = rot.add(p, rot.apply(r, local))
+            rest = self.rest
+            x, y, z = rest[0] + x, rest[1] + y, rest[2] + z
+        if self.space >= 0:
+            r, p = kin.world(self.space)
+            self.position = (
+                p[0] + (r[0] * x + r[1] * y + r[2] * z),
+                p[1] + (r[3] * x + r[4] * y + r[5] * z),
+                p[2] + (r[6] * x + r[7] * y + r[8] * z),
+            )
+        else:
+            r = rot.IDENTITY
+            self.position = (x, y, z)
         i += 3
         if self.spec.orientation:
             turn = rot.euler_to_mat("xyz", (values[i], values[i + 1], values[i + 2]))
@@ -124,7 +136,7 @@ class _Item:
     dofs: list[int]
     top: int
     weight_index: int = -1  # values index of its blend/weight coordinate
-    warm: list[float] | None = None
+    warm: tuple[float, ...] | None = None
     goal: _Goal | None = None
     extra: Sequence[_Goal] = ()
     # What the last run read (see inputs()) and what it returned: an item whose
@@ -135,6 +147,7 @@ class _Item:
     early_warm = False  # its warm start may be written before any item runs (see solve)
     pins: Sequence[_Goal] = ()  # its pin goals
     warm_stamp = -1  # the tick whose early pass wrote its warm start
+    read: Callable[[Sequence[float]], tuple[float, ...]]  # q → its dofs' values, as a tuple
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         raise NotImplementedError
@@ -349,8 +362,15 @@ def _reads_any(item: _Item, kin: RigKinematics) -> set[int]:
     return out
 
 
-def _mark_early_warm(items: list[_Item], kin: RigKinematics) -> None:
-    """Which items may have their warm start written before the tick's first solve.
+def _reader(dofs: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    if len(dofs) > 1:
+        return itemgetter(*dofs)  # one C call
+    only = tuple(dofs)  # itemgetter of one index gives the value, not a tuple
+    return lambda q: tuple([q[d] for d in only])
+
+
+def _prepare(items: list[_Item], kin: RigKinematics) -> None:
+    """Per item: a reader of its dofs' values, and which items may have their warm start written before the tick's first solve.
 
     Writing it early moves the joints below the item's dofs before the items
     ahead of it in order run (and before its own goals are placed), so it is
@@ -360,12 +380,13 @@ def _mark_early_warm(items: list[_Item], kin: RigKinematics) -> None:
     read_so_far: set[int] = set()
     for item in items:
         moved: set[int] = set()
-        for d in item.dofs:
-            moved |= kin.subtree[int(owner[d])]
+        for dof in item.dofs:
+            moved |= kin.subtree[int(owner[dof])]
         # its own goals' spaces are read before its warm start, too
         own = {g.space for g in (item.goal, *item.extra) if g is not None and g.space >= 0}
         item.early_warm = not (moved & (read_so_far | own))
         item.pins = [g for g in _goals_of(item) if g.spec.pin]
+        item.read = _reader(item.dofs)
         read_so_far |= _reads_any(item, kin)
 
 
@@ -430,7 +451,7 @@ class IkStage:
             defaults.append(con.weight)
             items.append(item)
         self.items = _solve_order(items, self.kin)
-        _mark_early_warm(self.items, self.kin)
+        _prepare(self.items, self.kin)
         self._written = sorted({d for item in self.items for d in item.dofs})
         self.coordinates: tuple[str, ...] = tuple(names)
         self.values = np.array(defaults, dtype=float)
@@ -498,7 +519,10 @@ class IkStage:
                 warm is not None
                 and item.early_warm
                 and values[item.weight_index] > 0.0
-                and all(g.latched is not None and values[g.on_index] >= 0.5 for g in item.pins)
+                and (
+                    not item.pins
+                    or all(g.latched is not None and values[g.on_index] >= 0.5 for g in item.pins)
+                )
             ):
                 for d, v in zip(item.dofs, warm):
                     q[d] = v
@@ -521,7 +545,7 @@ class IkStage:
             for g in item.extra:
                 g.evaluate(values, stamp)
             warm = item.warm
-            if warm is not None and item.warm_stamp != stamp and [q[d] for d in dofs] != warm:
+            if warm is not None and item.warm_stamp != stamp and item.read(q) != warm:
                 for d, v in zip(dofs, warm):  # warm start from this chain's last solution
                     q[d] = v
                 kin.forget(item.top)
@@ -533,7 +557,7 @@ class IkStage:
                 solved = warm
             else:
                 ok, err, it = item.run(values, deadline)
-                solved = [q[d] for d in dofs]
+                solved = item.read(q)
                 item.key = key
                 item.last = ok, err, it
             if not math.isfinite(sum(solved)):  # give up this tick, start afresh
@@ -547,7 +571,7 @@ class IkStage:
                 if weight < 1.0:  # the cached transforms below are the unblended ones
                     blend_into(q, fk, dofs, weight)
                     kin.forget(item.top)
-            reports.append(ChainReport(item.name, ok, err, it))
+            reports.append(new_tuple(ChainReport, (item.name, ok, err, it)))
             all_ok = all_ok and ok
             if isinstance(item, _ChainItem):
                 worst = max(worst, err)

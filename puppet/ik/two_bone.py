@@ -17,11 +17,10 @@ from __future__ import annotations
 import math
 
 from puppet.ik import rot
-from puppet.ik.kin import LOCKED, RigKinematics
+from puppet.ik.kin import RigKinematics, take_ball_rotation
 from puppet.ik.rot import Vec
 
 _TAU = 2.0 * math.pi
-_QUARTER_TURN_SQ = (0.5 * math.pi) ** 2
 
 
 def soft_reach(d: float, d_max: float, soft: float) -> float:
@@ -154,10 +153,10 @@ class TwoBoneChain:
         which lives in the root parent's frame and so moves with the body).
 
         Written out inline (it runs for every limb every tick): the root's
-        position, the elbow's cos/sin from the acos it solves, and the root's
-        Euler angles for the common case (away from gimbal lock, the nearest
-        solution within a quarter turn and within limits); anything else goes
-        through :meth:`RigKinematics.set_local_rotation`.
+        position, and the elbow's cos/sin from the acos it solves. The root's
+        Euler angles go through :func:`take_ball_rotation` (the common case:
+        away from gimbal lock, within limits) or else
+        :meth:`RigKinematics.set_local_rotation`.
         """
         kin, q = self.kin, self.kin.q
         sqrt = math.sqrt
@@ -252,26 +251,8 @@ class TwoBoneChain:
             fb * x0 + b1 * y0 + c1 * z0, fb * x1 + b1 * y1 + c1 * z1, fb * x2 + b1 * y2 + c1 * z2,
             fc * x0 + b2 * y0 + c2 * z0, fc * x1 + b2 * y1 + c2 * z1, fc * x2 + b2 * y2 + c2 * z2,
         )  # fmt: skip
-        exact = False
         plan = self._plan
-        if plan is not None:  # ball root: Euler angles as rot.euler_from_mat, common case only
-            sign, e_ik, e_jk, e_kk, e_ij, e_ii, (ia, ib, ic), lim = plan
-            rik = sign * r_local[e_ik]
-            if -LOCKED < rik < LOCKED:
-                ea = math.atan2(-sign * r_local[e_jk], r_local[e_kk])
-                eb = math.asin(rik)
-                ec = math.atan2(-sign * r_local[e_ij], r_local[e_ii])
-                na, nb, nc = q[ia], q[ib], q[ic]
-                ea += _TAU * round((na - ea) / _TAU)
-                eb += _TAU * round((nb - eb) / _TAU)
-                ec += _TAU * round((nc - ec) / _TAU)
-                if (
-                    (ea - na) ** 2 + (eb - nb) ** 2 + (ec - nc) ** 2 <= _QUARTER_TURN_SQ
-                    and lim[0] <= ea <= lim[1] and lim[2] <= eb <= lim[3]
-                    and lim[4] <= ec <= lim[5]
-                ):  # fmt: skip
-                    q[ia], q[ib], q[ic] = ea, eb, ec
-                    exact = True
+        exact = plan is not None and take_ball_rotation(plan, r_local, q)
         if not exact:
             exact = kin.set_local_rotation(self.root, r_local, q)
         kin.forget(self.root)
