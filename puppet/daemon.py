@@ -40,7 +40,12 @@ class Daemon:
         self._raw_taps: list[RawCallback] = []
         self._mocks: list[tuple[str, Any]] = []
         self.pumps: list[DevicePump] = []
-        self.loop = FixedRateLoop(self._tick, self.rate_hz, spin_s=config.daemon.spin_s)
+        d = config.daemon
+        self.loop = FixedRateLoop(
+            self._tick, self.rate_hz, spin_s=d.spin_s,
+            realtime_priority=None if d.priority == "normal" else d.realtime_priority,
+            realtime_required=d.priority == "realtime",
+        )  # fmt: skip
         self._next_status = 0.0
         self._stopped = threading.Event()
         self._started = False

@@ -4,16 +4,25 @@
 sleeping until ``spin_s`` before the deadline and busy-waiting the rest brings
 p99 lateness to tens of µs (REFERENCE.md). Missed deadlines are counted as
 overruns and the schedule skips ahead instead of bursting to catch up.
+
+With ``realtime_priority`` the loop's thread asks for ``SCHED_FIFO`` (Linux):
+it then wakes ahead of every ordinary thread and process on the machine, the
+way audio and motion-control loops run. Without the privilege (root,
+CAP_SYS_NICE or an ``rtprio`` limit) it stays an ordinary thread.
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 class RingStats:
@@ -89,10 +98,15 @@ class FixedRateLoop:
         *,
         spin_s: float = 0.0002,
         name: str = "loop",
+        realtime_priority: int | None = None,
+        realtime_required: bool = False,
     ) -> None:
         self.tick = tick
         self.period = 1.0 / rate_hz
         self.spin_s = spin_s
+        self.realtime_priority = realtime_priority
+        self.realtime_required = realtime_required  # warn when it cannot be had
+        self.realtime = False  # whether the thread got it
         self.stats = LoopStats(rate_hz)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -113,7 +127,25 @@ class FixedRateLoop:
     def running(self) -> bool:
         return self._thread.is_alive()
 
+    def _go_realtime(self) -> None:
+        priority = self.realtime_priority
+        if priority is None:
+            return
+        try:  # pid 0: this thread only (Linux schedules threads)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (AttributeError, OSError) as exc:
+            report = log.warning if self.realtime_required else log.info
+            report(
+                "loop: real-time priority %d not granted (%s): running as an ordinary thread "
+                "(grant it with CAP_SYS_NICE or an rtprio limit, see docs/architecture.md)",
+                priority,
+                exc.strerror if isinstance(exc, OSError) else "not on this platform",
+            )
+            return
+        self.realtime = True
+
     def _run(self) -> None:
+        self._go_realtime()
         clock = time.perf_counter
         stats = self.stats
         period, spin = self.period, self.spin_s

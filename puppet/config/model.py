@@ -10,6 +10,7 @@ from typing import Any, Literal
 from puppet.config.schema import Where, opt
 
 DaemonStatus = Literal["auto", "tty", "log", "off"]
+DaemonPriority = Literal["auto", "realtime", "normal"]
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,10 @@ class DaemonConfig:
     spin_s: float = opt(
         0.0002, min=0.0, max=0.01, doc="busy-wait before each tick (sleep-then-spin)"
     )
+    # loop thread: realtime (SCHED_FIFO, a warning if not granted), auto (realtime
+    # when granted, quietly), normal
+    priority: DaemonPriority = "auto"
+    realtime_priority: int = opt(10, min=1, max=99, doc="SCHED_FIFO priority of the loop")
     key_channels: tuple[str, ...] = ()  # raw channels the status display shows beside the bindings
 
 

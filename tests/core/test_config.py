@@ -141,3 +141,8 @@ def test_config_is_frozen() -> None:
 def test_every_shipped_config_is_valid(path: Path) -> None:
     cfg = load(path)
     assert cfg.skeleton().n_joints > 0 and cfg.devices
+
+
+def test_daemon_priority_names_the_choices(tmp_path: Path) -> None:
+    msg = error_of(tmp_path, "[daemon]\npriority = 'high'\n" + RIG)
+    assert "daemon.priority" in msg and "realtime" in msg and "'high'" in msg
