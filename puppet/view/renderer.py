@@ -113,6 +113,7 @@ class Renderer:
         self._hud_vbo = ctx.buffer(quad.tobytes())
         self._hud_vao = ctx.vertex_array(self._hud_prog, [(self._hud_vbo, "2f", "in_uv")])
         self._hud_tex: Any = None
+        self._hud_image: np.ndarray | None = None  # what the texture holds
 
     def _init_mesh(self, mesh: Mesh) -> None:
         ctx = self.ctx
@@ -197,7 +198,11 @@ class Renderer:
             self.ctx.enable(mgl.DEPTH_TEST)
 
     def draw_overlay(self, rgba: np.ndarray, x: int, y: int, size: tuple[int, int]) -> None:
-        """Blend a premultiplied RGBA image ``(h, w, 4)`` uint8 at pixel (x, y) from the top-left."""
+        """Blend a premultiplied RGBA image ``(h, w, 4)`` uint8 at pixel (x, y) from the top-left.
+
+        The image is uploaded when it is another array than last time's: pass a
+        new array for new content, not the old one changed in place.
+        """
         mgl = self._mgl
         h, w = rgba.shape[:2]
         if self._hud_tex is None or self._hud_tex.size != (w, h):
@@ -205,7 +210,10 @@ class Renderer:
                 self._hud_tex.release()
             self._hud_tex = self.ctx.texture((w, h), 4)
             self._hud_tex.filter = (mgl.NEAREST, mgl.NEAREST)
-        self._hud_tex.write(np.ascontiguousarray(rgba, dtype=np.uint8).tobytes())
+            self._hud_image = None
+        if rgba is not self._hud_image:  # the HUD is redrawn a few times a second, not per frame
+            self._hud_tex.write(np.ascontiguousarray(rgba, dtype=np.uint8).tobytes())
+            self._hud_image = rgba
         self.ctx.disable(mgl.DEPTH_TEST)
         self.ctx.enable(mgl.BLEND)
         self.ctx.blend_func = (mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
