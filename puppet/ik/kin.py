@@ -108,6 +108,7 @@ class RigKinematics:
             for c in skeleton.children[j]:
                 below |= self.subtree[c]
             self.subtree[j] = frozenset(below)
+        self._own_dofs: list[tuple[int, ...]] = [tuple(d.index for d in ds) for ds in self.dofs]
         self._cache: dict[int, tuple[Mat, Vec]] = {}
         self.q: list[float] = [float(v) for v in skeleton.rest_q]
 
@@ -115,6 +116,27 @@ class RigKinematics:
         """Start a solve on ``q`` (a list the solvers mutate); forget cached transforms."""
         self.q = q
         self._cache.clear()
+
+    def resume(self, q: list[float]) -> None:
+        """Start a solve on ``q`` like :meth:`begin`, but keep the cached transforms
+        that ``q`` leaves as they were: those of joints none of whose dofs, nor
+        their ancestors', differ from the list the cache was last consistent with
+        (the last solve's, as it ended). A still spine is not composed again."""
+        prev, cache = self.q, self._cache
+        self.q = q
+        if not cache or len(prev) != len(q):
+            cache.clear()
+            return
+        own = self._own_dofs
+        # The cached joints are closed upwards (world() caches the whole walk
+        # down, forget() drops whole subtrees), so checking each one's own dofs
+        # covers its ancestors too.
+        for j in list(cache):
+            for d in own[j]:
+                if q[d] != prev[d]:  # NaN differs too
+                    if j in cache:
+                        self.forget(j)
+                    break
 
     def forget(self, joint: int) -> None:
         """Drop cached transforms of ``joint`` and everything below it (its dofs changed)."""

@@ -474,6 +474,7 @@ class IkStage:
         for g in self.goals.values():
             g.latched = None
         self._out = self._fk_ref = None
+        self.kin.begin(self.kin.q)
 
     def solve(self, pose: Pose, dt: float = 0.0) -> IkReport:
         """Mutate ``pose.q`` towards the goals. Never raises."""
@@ -483,6 +484,7 @@ class IkStage:
         try:
             report = self._solve(pose, t0)
         except Exception as exc:  # the loop must keep ticking; the pose stays as it came
+            self.kin.begin(self.kin.q)  # a solve cut short may leave stale transforms
             report = IkReport(False, math.inf, 0, time.perf_counter() - t0, (), repr(exc))
         self.last_report = report
         return report
@@ -527,7 +529,7 @@ class IkStage:
                 for d, v in zip(item.dofs, warm):
                     q[d] = v
                 item.warm_stamp = stamp
-        kin.begin(q)
+        kin.resume(q)  # transforms that did not move since the last tick stay cached
         reports: list[ChainReport] = []
         all_ok = True
         worst = 0.0

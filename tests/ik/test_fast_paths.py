@@ -198,7 +198,9 @@ def test_early_warm_starts_give_the_same_poses() -> None:
             stage.values[pins] = 1.0 if (k // 150) % 2 == 0 else 0.0
             pose.q[pelvis] = 0.2 * math.sin(0.004 * k)  # the pinned feet must hold
             stage.solve(pose, 0.001)
-        np.testing.assert_array_equal(poses[0].q, poses[1].q, err_msg=f"tick {k}")
+        # to rounding: a transform kept from the last tick may have been put by a
+        # solver where the other stage composes it
+        np.testing.assert_allclose(poses[0].q, poses[1].q, rtol=0, atol=1e-12, err_msg=f"tick {k}")
 
 
 def test_items_that_share_what_an_earlier_item_reads_warm_start_in_turn() -> None:
@@ -229,4 +231,34 @@ def test_items_that_share_what_an_earlier_item_reads_warm_start_in_turn() -> Non
         for stage, pose in zip(stages, poses):
             stage.values[moved] = [0.04 * math.sin(0.01 * k + i) for i in moved]
             stage.solve(pose, 0.001)
-        np.testing.assert_array_equal(poses[0].q, poses[1].q, err_msg=f"tick {k}")
+        # to rounding: a transform kept from the last tick may have been put by a
+        # solver where the other stage composes it
+        np.testing.assert_allclose(poses[0].q, poses[1].q, rtol=0, atol=1e-12, err_msg=f"tick {k}")
+
+
+def test_resume_keeps_only_the_transforms_that_still_hold() -> None:
+    # Each round changes a few dofs (some to the value they had) and resumes;
+    # every joint's world transform must be what a fresh start computes.
+    sk = humanoid()
+    kin, fresh = RigKinematics(sk), RigKinematics(sk)
+    rng = np.random.default_rng(3)
+    q = [float(v) for v in sk.rest_q]
+    kin.begin(list(q))
+    kept = 0
+    for k in range(300):
+        q = list(kin.q)
+        for d in rng.choice(sk.n_dofs, size=int(rng.integers(0, 4)), replace=False):
+            q[int(d)] = float(rng.uniform(-0.5, 0.5)) if k % 5 else q[int(d)]
+        for j in rng.choice(sk.n_joints, size=4, replace=False):  # fill part of the cache
+            kin.world(int(j))
+        cached_before = set(kin._cache)
+        kin.resume(q)
+        kept += len(cached_before & set(kin._cache))
+        fresh.begin(list(q))
+        for j in range(sk.n_joints):
+            (r, p), (r0, p0) = kin.world(j), fresh.world(j)
+            np.testing.assert_allclose(r + p, r0 + p0, rtol=0, atol=1e-12, err_msg=f"{k} {j}")
+    assert kept > 0  # something was reused
+    kin.resume([math.nan] * sk.n_dofs)
+    # a NaN dof is a change too: nothing below it is kept
+    assert all(math.isnan(kin.world(j)[1][0]) for j in range(1, sk.n_joints))
