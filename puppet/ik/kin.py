@@ -141,6 +141,8 @@ class RigKinematics:
     def forget(self, joint: int) -> None:
         """Drop cached transforms of ``joint`` and everything below it (its dofs changed)."""
         cache = self._cache
+        if joint not in cache:  # then nothing below it is cached either (see put)
+            return
         below = self.subtree[joint]
         if len(below) <= len(cache):  # a limb: drop its few joints
             for j in below:
@@ -155,8 +157,14 @@ class RigKinematics:
         return self.world(p) if p >= 0 else (IDENTITY, ZERO)
 
     def put(self, joint: int, transform: tuple[Mat, Vec]) -> None:
-        """Cache a transform the caller just computed (it must match ``q``)."""
-        self._cache[joint] = transform
+        """Cache a transform the caller just computed (it must match ``q``).
+
+        Kept only while the parent's is cached: the cached joints stay closed
+        upwards (as world() leaves them), which forget() and resume() rely on.
+        """
+        p = self.parent[joint]
+        if p < 0 or p in self._cache:
+            self._cache[joint] = transform
 
     def world(self, joint: int) -> tuple[Mat, Vec]:
         cache = self._cache
