@@ -108,7 +108,8 @@ class LookAt:
             )  # fmt: skip
         else:  # near a half turn the axis needs care
             turn = rot.from_to(self.rest_aim, want)
-        if w < 1.0 or c < self._cos_max:  # partway or capped
+        short = w < 1.0 or c < self._cos_max  # partway or capped
+        if short:
             turn = _turn_partway(turn, w, self.max_angle)
         r_new = rot.mul(turn, self.rest_local)
         q = kin.q
@@ -117,6 +118,9 @@ class LookAt:
         if not exact:
             exact = kin.set_local_rotation(self.joint, r_new, q)
         kin.forget(self.joint)
+        if exact and not short:  # the full turn taken: the aim is on the target
+            self.error = 0.0
+            return 0.0
         if exact:  # within limits the aim is turn · rest_aim, in the parent's frame
             c = rot.dot(rot.apply(turn, self.rest_aim), want)
         else:

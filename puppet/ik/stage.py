@@ -148,6 +148,7 @@ class _Item:
     pins: Sequence[_Goal] = ()  # its pin goals
     warm_stamp = -1  # the tick whose early pass wrote its warm start
     read: Callable[[Sequence[float]], tuple[float, ...]]  # q → its dofs' values, as a tuple
+    is_chain = False  # a chain (its error is a distance), not a constraint
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
         raise NotImplementedError
@@ -161,6 +162,7 @@ class _Item:
 
 class _ChainItem(_Item):
     goal: _Goal
+    is_chain = True
 
     def __init__(self, spec: ChainSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
         sk = kin.skeleton
@@ -222,11 +224,12 @@ class _ChainItem(_Item):
         goal, pole = self.goal, self.pole_goal
         if pole is not None:
             pole.evaluate(values, goal.stamp)
+        extra = self.extra
         return (
             kin.base(self.top),
             goal.position,
             goal.orientation,
-            [(g.position, g.orientation, g.active) for g in self.extra],
+            [(g.position, g.orientation, g.active) for g in extra] if extra else None,
             values[self.swivel_index] if self.swivel_index >= 0 else 0.0,
             pole.position if pole is not None else None,
         )
@@ -575,8 +578,8 @@ class IkStage:
                     kin.forget(item.top)
             reports.append(new_tuple(ChainReport, (item.name, ok, err, it)))
             all_ok = all_ok and ok
-            if isinstance(item, _ChainItem):
-                worst = max(worst, err)
+            if item.is_chain and err > worst:
+                worst = err
             total_it += it
         pose.q[:] = q
         self._out, self._fk_ref = q, fk
