@@ -16,8 +16,9 @@ Keys (``puppet bench view --json``):
   cap, the demo mesh) drawing the loop's mailbox, all on one daemon; each key
   is the median over the windows of its side, and
   ``loop_lateness_ratio_with_view`` their ratio (the issue's bound: ≤ 1.2).
-  ``loop_lateness_ratio_pair_min`` / ``_max`` are the lowest and highest ratio
-  of a pair of neighbouring windows: the spread on this machine.
+  ``loop_lateness_ratio_pair_min`` / ``_median`` / ``_max`` are the lowest,
+  median and highest ratio of a pair of neighbouring windows: the spread on
+  this machine, and the figure least moved by one bad window.
 """
 
 from __future__ import annotations
@@ -200,7 +201,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     out: dict[str, float | int] = {}
     out.update(_fps(config, 10 if quick else 60))
     out.update(_window_fps(config, 30 if quick else 300))
-    seconds, pairs = (1.5, 1) if quick else (3.0, 4)
+    seconds, pairs = (1.5, 1) if quick else (2.0, 6)
     without, with_view = _lateness_pairs(config, seconds, pairs)
     a, b = float(np.median(without)), float(np.median(with_view))
     ratios = [w / o for o, w in zip(without, with_view, strict=True) if o > 0]
@@ -209,6 +210,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     out["loop_lateness_ratio_with_view"] = round(b / a, 2) if a > 0 else 0.0
     # The spread: each pair's ratio (windows next to each other in time).
     out["loop_lateness_ratio_pair_min"] = round(min(ratios), 2) if ratios else 0.0
+    out["loop_lateness_ratio_pair_median"] = round(float(np.median(ratios)), 2) if ratios else 0.0
     out["loop_lateness_ratio_pair_max"] = round(max(ratios), 2) if ratios else 0.0
     out["loop_lateness_pairs"] = len(ratios)
     return out
