@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from puppet.threads import name_this_thread
+
 log = logging.getLogger(__name__)
 
 
@@ -145,6 +147,7 @@ class FixedRateLoop:
         self.realtime = True
 
     def _run(self) -> None:
+        name_this_thread()
         self._go_realtime()
         clock = time.perf_counter
         stats = self.stats

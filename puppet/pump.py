@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from puppet.clock import Clock
 from puppet.driver import Driver
 from puppet.errors import DeviceFault
+from puppet.threads import name_this_thread
 from puppet.types import ChannelSpec, DeviceStatus, Health, Sample
 
 log = logging.getLogger("puppet.pump")
@@ -99,6 +100,7 @@ class DevicePump:
         self._detail = detail
 
     def _run(self) -> None:
+        name_this_thread()
         backoff = self.backoff_initial_s
         first = True
         while not self._stop.is_set():

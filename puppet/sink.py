@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from puppet.threads import name_this_thread
 from puppet.types import DeviceStatus, Sample
 
 
@@ -115,6 +116,7 @@ class ThreadedSink:
             self.dropped += 1
 
     def _run(self) -> None:
+        name_this_thread()
         while (tick := self._q.get()) is not None:
             self.inner.consume(tick)
 

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from puppet.sink import Event
+from puppet.threads import name_this_thread
 from puppet.types import Health
 
 KEYS_HELP = "r record/stop  m marker  q quit"
@@ -111,6 +112,7 @@ class StatusDisplay:
             self.on_quit()
 
     def _run(self) -> None:
+        name_this_thread()
         start = time.monotonic()
         while not self._stop.wait(self.interval_s):
             try:

@@ -33,6 +33,7 @@ from puppet.config.schema import Where, opt
 from puppet.errors import DriverError, OutputError
 from puppet.outputs.safety import Limits, Mode, SafetyEnvelope
 from puppet.sink import SinkContext, Tick
+from puppet.threads import name_this_thread
 from puppet.types import Health
 
 log = logging.getLogger("puppet.dynamixel.output")
@@ -276,6 +277,7 @@ class DynamixelServoOutput:
 
     # -- writer thread ---------------------------------------------------------------
     def _run(self) -> None:
+        name_this_thread()
         period = 1.0 / self.options.rate_hz
         last = self.clock.now()
         next_due = last + period

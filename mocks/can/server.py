@@ -26,6 +26,7 @@ from mocks.can.nodes import SensorNodes
 from mocks.can.transports import BusTransport, SlcanTransport, Transport
 from puppet import mockhub
 from puppet.config.schema import Where, opt
+from puppet.threads import name_this_thread
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 IDLE_POLL_S = 0.005
@@ -152,6 +153,7 @@ class CanNodeMock:
             self._child = None
 
     def _run(self) -> None:
+        name_this_thread()
         assert self.transport is not None and self.nodes is not None
         transport, nodes, co = self.transport, self.nodes, self.canopen
         while not self._stop.is_set():

@@ -33,6 +33,7 @@ from mocks.dynamixel.bus import FAULT_KINDS, Bus, Fault
 from mocks.dynamixel.models import MODELS
 from mocks.dynamixel.servo import Servo
 from puppet.config.schema import Where, opt
+from puppet.threads import name_this_thread
 
 
 def parse_ids(spec: str | list[int] | tuple[int, ...]) -> list[int]:
@@ -331,6 +332,7 @@ class DynamixelBusMock:
 
     # -- the bus loop -------------------------------------------------------------------------
     def _run(self) -> None:
+        name_this_thread()
         buf = bytearray()
         bus_free = 0.0  # when the last reply finished on the wire
         arrived = 0.0

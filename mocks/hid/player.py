@@ -22,6 +22,7 @@ from drivers.hid.profiles import find_profile
 from drivers.hid.recording import Recording, load_descriptor_source, read_recording
 from mocks.hid.device import DeviceInfo, MockHidDevice
 from mocks.hid.encode import denormalize, encode, rest_value
+from puppet.threads import name_this_thread
 
 RECORDINGS = Path(__file__).parent / "recordings"
 
@@ -195,6 +196,7 @@ class Player:
             self._thread.join(2.0)
 
     def _run(self) -> None:
+        name_this_thread()
         start = self.clock()
         for t, data in self.events:
             delay = start + t - self.clock()

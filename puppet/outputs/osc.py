@@ -19,6 +19,7 @@ import numpy as np
 from puppet.clock import Clock
 from puppet.config.schema import opt
 from puppet.sink import Mailbox, SinkContext, Tick
+from puppet.threads import name_this_thread
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,7 @@ class OscOutput:
             self._thread.join(2.0)
 
     def _run(self) -> None:
+        name_this_thread()
         period = 1.0 / self.options.rate_hz
         seen = -1
         while not self._stop.wait(period):

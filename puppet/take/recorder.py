@@ -33,6 +33,7 @@ from puppet.take.config import RecordSection
 from puppet.take.recovery import Recovered, recover_dir
 from puppet.take.rigdata import skeleton_to_dict
 from puppet.take.writer import TakeWriter, take_path
+from puppet.threads import name_this_thread
 from puppet.types import Sample
 
 log = logging.getLogger(__name__)
@@ -305,6 +306,7 @@ class RecorderSink:
     # -- writer thread --------------------------------------------------------
 
     def _run(self) -> None:
+        name_this_thread()
         writer: TakeWriter | None = None
         interval = self.options.sync_interval_s
         next_sync = time.monotonic() + interval
