@@ -49,6 +49,15 @@ def build_ik_stage(section: Any, skeleton: Skeleton) -> IKStage:
     return stage
 
 
+def section_targets(sections: dict[str, Any]) -> dict[str, float]:
+    """Plain binding targets that config sections add (name → rest value): no dof, no IK."""
+    found: dict[str, float] = {}
+    for section in sections.values():
+        if hasattr(section, "binding_targets"):
+            found.update(section.binding_targets())
+    return found
+
+
 @dataclass
 class StageTimes:
     """Seconds spent in each stage in the last tick."""
@@ -76,12 +85,17 @@ class Pipeline:
         ik_names = self.ik.coordinates if self.ik else ()
         dof_targets, ik_targets = [], []
         rest, rotational = [], []
+        plain = section_targets(config.sections)
         for i, b in enumerate(config.bindings):
             if b.target in sk.dof_index:
                 d = sk.dof_index[b.target]
                 dof_targets.append((i, d))
                 rest.append(float(sk.rest_q[d]))
                 rotational.append(bool(sk.dof_kind[d] == DofKind.ROTATION))
+            elif b.target in plain:
+                # A section's own target (deform.<name>.amount): only tick.targets carries it.
+                rest.append(plain[b.target])
+                rotational.append(False)
             else:
                 k = ik_names.index(b.target)
                 ik_targets.append((i, k))

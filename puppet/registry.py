@@ -42,6 +42,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "ik": "puppet.ik.config:parse_ik_section",
         "record": "puppet.take.config:parse_record_section",
         "view": "puppet.view.config:parse_view_section",
+        "deform": "puppet.deform.config:parse_deform_section",
     },
     "command": {
         "hid": "drivers.hid.cli",

@@ -235,11 +235,15 @@ def _check_bindings(
 
         ik_coords = ik_coordinates(sections["ik"], skeleton)
     targets = list(skeleton.dof_names) + list(ik_coords)
+    # Sections may add plain targets of their own (deform.<name>.amount).
+    for section in sections.values():
+        if hasattr(section, "binding_targets"):
+            targets += list(section.binding_targets())
     for i, b in enumerate(bindings):
         w = where.index(i)
         if b.target not in targets:
             raise w.key("target").error(
-                "a joint degree of freedom or IK target coordinate",
+                "a joint degree of freedom, IK target coordinate or section target",
                 b.target,
                 suggest(b.target, targets),
             )
