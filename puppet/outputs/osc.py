@@ -10,7 +10,10 @@ and every joint's world transform. Sending runs on its own thread at
 
 from __future__ import annotations
 
+import socket
+import struct
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -30,46 +33,101 @@ class OscOptions:
     rate_hz: float = opt(60.0, min=1.0, max=1000.0)
     # rig joint → name sent (e.g. Unity Humanoid bone names for a VMC receiver)
     bone_names: dict[str, str] = field(default_factory=dict)
+    # a frame's messages in OSC bundles of at most max_datagram bytes (one datagram
+    # for a VMC frame of ~20 bones; under an Ethernet MTU), or one datagram each
+    bundle: bool = True
+    max_datagram: int = opt(1400, min=64, max=65000)
+
+
+def quats_from_matrices(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(n, 3, 3)`` → unit quaternions ``(n, 4)`` (x, y, z, w), w ≥ 0.
+
+    Shepperd's method, vectorised: each row takes the branch of its largest of
+    the trace and the diagonal, so no square root is taken of a small number.
+    """
+    m00, m11, m22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    diag = np.stack([m00 + m11 + m22, m00, m11, m22], axis=1)
+    branch = np.argmax(diag, axis=1)
+    s = 2.0 * np.sqrt(np.maximum(1.0 + 2.0 * diag[np.arange(len(r)), branch] - diag[:, 0], 1e-300))
+    q = np.empty((len(r), 4))
+    candidates = (  # (x, y, z, w) for each branch; s = 4·(that component)
+        (d21 / s, d02 / s, d10 / s, 0.25 * s),
+        (0.25 * s, s01 / s, s02 / s, d21 / s),
+        (s01 / s, 0.25 * s, s12 / s, d02 / s),
+        (s02 / s, s12 / s, 0.25 * s, d10 / s),
+    )
+    for k, cand in enumerate(candidates):
+        rows = branch == k
+        if rows.any():
+            q[rows] = np.stack(cand, axis=1)[rows]
+    q *= np.where(q[:, 3:4] < 0.0, -1.0, 1.0)
+    return q
 
 
 def quat_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
-    """A rotation matrix → unit quaternion (x, y, z, w), w ≥ 0 (Shepperd's method)."""
-    m = r
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0:
-        s = 2.0 * np.sqrt(trace + 1.0)
-        w, x, y, z = (
-            0.25 * s,
-            (m[2, 1] - m[1, 2]) / s,
-            (m[0, 2] - m[2, 0]) / s,
-            (m[1, 0] - m[0, 1]) / s,
-        )
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w, x, y, z = (
-            (m[2, 1] - m[1, 2]) / s,
-            0.25 * s,
-            (m[0, 1] + m[1, 0]) / s,
-            (m[0, 2] + m[2, 0]) / s,
-        )
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w, x, y, z = (
-            (m[0, 2] - m[2, 0]) / s,
-            (m[0, 1] + m[1, 0]) / s,
-            0.25 * s,
-            (m[1, 2] + m[2, 1]) / s,
-        )
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w, x, y, z = (
-            (m[1, 0] - m[0, 1]) / s,
-            (m[0, 2] + m[2, 0]) / s,
-            (m[1, 2] + m[2, 1]) / s,
-            0.25 * s,
-        )
-    sign = 1.0 if w >= 0 else -1.0
-    return (float(sign * x), float(sign * y), float(sign * z), float(sign * w))
+    """A rotation matrix → unit quaternion (x, y, z, w), w ≥ 0."""
+    x, y, z, w = quats_from_matrices(np.asarray(r, dtype=float)[None, :3, :3])[0].tolist()
+    return (x, y, z, w)
+
+
+def local_poses(world: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Each joint's position and quaternion in its parent's frame, ``(n, 7)``; roots: world."""
+    r, t = world[:, :3, :3], world[:, :3, 3]
+    has = parents >= 0
+    p = np.where(has, parents, 0)
+    rp_t = np.where(has[:, None, None], np.swapaxes(r[p], 1, 2), np.eye(3))
+    tp = np.where(has[:, None], t[p], 0.0)
+    local_r = rp_t @ r  # rigid: the parent's inverse is its transpose
+    local_t = np.einsum("nij,nj->ni", rp_t, t - tp)
+    return np.concatenate([local_t, quats_from_matrices(local_r)], axis=1)
+
+
+class _Template:
+    """One message whose leading arguments are fixed and whose last ``n`` are floats.
+
+    python-osc encodes the fixed part once; per frame only the floats are
+    packed (float32 big-endian, 4 bytes each, so they are the datagram's tail).
+    Building every message with python-osc cost ≈ 31 µs each here, 0.7 ms for a
+    22-bone VMC frame, held under the GIL the loop needs.
+    """
+
+    def __init__(self, address: str, fixed: list[Any], n: int) -> None:
+        from pythonosc.osc_message_builder import OscMessageBuilder
+
+        builder = OscMessageBuilder(address=address)
+        for value in fixed:
+            builder.add_arg(value)
+        for _ in range(n):
+            builder.add_arg(0.0, OscMessageBuilder.ARG_TYPE_FLOAT)
+        dgram = builder.build().dgram
+        self.address, self.fixed, self.n = address, fixed, n
+        self.prefix = dgram[: len(dgram) - 4 * n]
+        self.pack = struct.Struct(f">{n}f").pack
+
+    def encode(self, values: Sequence[float]) -> bytes:
+        return self.prefix + self.pack(*values)
+
+
+_BUNDLE_HEAD = b"#bundle\x00" + struct.pack(">Q", 1)  # time tag 1: immediately
+
+
+def bundles(messages: Sequence[bytes], max_bytes: int) -> list[bytes]:
+    """OSC bundles of the messages in order, each at most ``max_bytes`` (unless one message is)."""
+    out: list[bytes] = []
+    parts: list[bytes] = []
+    size = len(_BUNDLE_HEAD)
+    for m in messages:
+        item = struct.pack(">i", len(m)) + m
+        if parts and size + len(item) > max_bytes:
+            out.append(_BUNDLE_HEAD + b"".join(parts))
+            parts, size = [], len(_BUNDLE_HEAD)
+        parts.append(item)
+        size += len(item)
+    if parts:
+        out.append(_BUNDLE_HEAD + b"".join(parts))
+    return out
 
 
 class OscOutput:
@@ -86,14 +144,20 @@ class OscOutput:
         self._mailbox = Mailbox()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"osc:{name}", daemon=True)
-        self._client: Any = None
+        self._socket: socket.socket | None = None
+        self._address: Any = None
         self._skeleton: Any = None
+        self._templates: tuple[bytes, list[_Template]] | None = None  # (constant head, per frame)
 
     def start(self, ctx: SinkContext) -> None:
-        from pythonosc.udp_client import SimpleUDPClient
-
         self._skeleton = ctx.skeleton
-        self._client = SimpleUDPClient(self.options.host, self.options.port)
+        # resolved once: sendto with a host name would look it up every datagram
+        family, _, _, _, address = socket.getaddrinfo(
+            self.options.host, self.options.port, type=socket.SOCK_DGRAM
+        )[0]
+        self._address = address
+        self._socket = socket.socket(family, socket.SOCK_DGRAM)
+        self._socket.setblocking(False)  # a full send buffer drops a frame, never waits
         self._thread.start()
 
     def consume(self, tick: Tick) -> None:
@@ -103,11 +167,16 @@ class OscOutput:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(2.0)
+        if self._socket is not None:
+            self._socket.close()
 
     def _run(self) -> None:
         name_this_thread()
         period = 1.0 / self.options.rate_hz
+        target = self._address
         seen = -1
+        assert self._socket is not None
+        sock = self._socket
         while not self._stop.wait(period):
             if self._mailbox.version == seen:
                 continue
@@ -116,34 +185,56 @@ class OscOutput:
             if tick is None:
                 continue
             try:
-                for address, args in self.messages(tick):
-                    self._client.send_message(address, args)
+                for dgram in self.datagrams(tick):
+                    sock.sendto(dgram, target)
                 self.sent += 1
-            except OSError:  # no listener, network down: count and keep going
+            except OSError:  # no listener, network down, buffer full: count and keep going
                 self.errors += 1
 
-    def messages(self, tick: Tick) -> list[tuple[str, list[Any]]]:
-        """The OSC messages for one tick (pure: tested without a network)."""
+    # -- encoding ---------------------------------------------------------------
+    def _frame_templates(self) -> tuple[bytes, list[_Template]]:
+        if self._templates is None:
+            sk = self._skeleton
+            head = b""
+            if self.options.protocol == "puppet":
+                per = [_Template("/puppet/time", [], 1)]
+                per += [_Template(f"/puppet/dof/{name}", [], 1) for name in sk.dof_names]
+                per += [_Template(f"/puppet/joint/{name}", [], 7) for name in sk.names]
+            else:
+                head = _Template("/VMC/Ext/OK", [1], 0).prefix
+                per = [_Template("/VMC/Ext/T", [], 1)]
+                rename = self.options.bone_names
+                for j, name in enumerate(sk.names):
+                    address = "/VMC/Ext/Root/Pos" if sk.parents[j] < 0 else "/VMC/Ext/Bone/Pos"
+                    per.append(_Template(address, [rename.get(name, name)], 7))
+            self._templates = head, per
+        return self._templates
+
+    def _values(self, tick: Tick) -> list[list[float]]:
+        """The floats of each per-frame message, in template order."""
         sk = self._skeleton
-        out: list[tuple[str, list[Any]]] = []
         if self.options.protocol == "puppet":
-            out.append(("/puppet/time", [float(tick.time)]))
-            for name, value in zip(sk.dof_names, tick.q):
-                out.append((f"/puppet/dof/{name}", [float(value)]))
-            for j, name in enumerate(sk.names):
-                w = tick.world[j]
-                out.append(
-                    (f"/puppet/joint/{name}", [*map(float, w[:3, 3]), *quat_from_matrix(w[:3, :3])])
-                )
-            return out
-        rename = self.options.bone_names
-        out.append(("/VMC/Ext/OK", [1]))
-        out.append(("/VMC/Ext/T", [float(tick.time)]))
-        for j, name in enumerate(sk.names):
-            parent = int(sk.parents[j])
-            world = tick.world[j]
-            local = world if parent < 0 else np.linalg.solve(tick.world[parent], world)
-            pose = [*map(float, local[:3, 3]), *quat_from_matrix(local[:3, :3])]
-            address = "/VMC/Ext/Root/Pos" if parent < 0 else "/VMC/Ext/Bone/Pos"
-            out.append((address, [rename.get(name, name), *pose]))
+            world = tick.world
+            joints = np.concatenate(
+                [world[:, :3, 3], quats_from_matrices(world[:, :3, :3])], axis=1
+            ).tolist()
+            return [[float(tick.time)], *([v] for v in tick.q.tolist()), *joints]
+        return [[float(tick.time)], *local_poses(tick.world, sk.parents).tolist()]
+
+    def datagrams(self, tick: Tick) -> list[bytes]:
+        """What one tick sends: OSC bundles (or one datagram per message)."""
+        head, per = self._frame_templates()
+        messages = [t.encode(v) for t, v in zip(per, self._values(tick), strict=True)]
+        if head:
+            messages.insert(0, head)
+        if self.options.bundle:
+            return bundles(messages, self.options.max_datagram)
+        return messages
+
+    def messages(self, tick: Tick) -> list[tuple[str, list[Any]]]:
+        """The OSC messages for one tick as (address, arguments) (tested without a network)."""
+        head, per = self._frame_templates()
+        out: list[tuple[str, list[Any]]] = [("/VMC/Ext/OK", [1])] if head else []
+        for t, values in zip(per, self._values(tick), strict=True):
+            out.append((t.address, [*t.fixed, *values]))
         return out

@@ -97,3 +97,52 @@ def test_streams_to_a_real_osc_server() -> None:
     head = next(v for a, v in got if a == "/puppet/joint/head")
     assert np.allclose(head[:3], pipe.pose.position("head"), atol=1e-6)
     assert out.sent >= 1 and out.errors == 0
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def test_batched_quaternions_match_the_rotation_on_every_branch() -> None:
+    rng = np.random.default_rng(7)
+    rs = [_random_rotation(rng) for _ in range(200)]
+    # near half turns about each axis: the branches where the trace is not the largest
+    rs += [rot(np.eye(3)[k], np.pi - 1e-4) for k in range(3)] + [np.eye(3)]
+    from puppet.outputs.osc import quats_from_matrices
+
+    q = quats_from_matrices(np.array(rs))
+    assert np.all(q[:, 3] >= 0) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    for (x, y, z, w), r in zip(q, rs):
+        back = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        assert np.allclose(back, r, atol=1e-9)
+
+
+def test_datagrams_are_bundles_of_exactly_the_messages() -> None:
+    from pythonosc.osc_bundle import OscBundle
+
+    pipe = Pipeline(load())
+    pipe.pose.q[:] = np.clip(0.2, pipe.skeleton.lower, pipe.skeleton.upper)
+    pipe.fk.compute(pipe.pose)
+    for protocol in ("vmc", "puppet"):
+        out = OscOutput("o", OscOptions(protocol=protocol, max_datagram=600), MONOTONIC)
+        out._skeleton = pipe.skeleton
+        dgrams = out.datagrams(pipe.tick)
+        assert all(len(d) <= 600 for d in dgrams) and len(dgrams) > 1
+        got = []
+        for d in dgrams:
+            assert OscBundle.dgram_is_bundle(d)
+            got += [(m.address, m.params) for m in OscBundle(d)]
+        want = out.messages(pipe.tick)
+        assert [a for a, _ in got] == [a for a, _ in want]
+        for (_, g), (_, w) in zip(got, want):
+            assert [x for x in g if isinstance(x, str)] == [x for x in w if isinstance(x, str)]
+            gf = [x for x in g if not isinstance(x, str)]
+            wf = [x for x in w if not isinstance(x, str)]
+            assert np.allclose(gf, wf, rtol=1e-6, atol=1e-6)  # float32 on the wire
