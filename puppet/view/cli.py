@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from puppet.deform.config import DeformSection
 from puppet.errors import ConfigError, PuppetError
 from puppet.rig.fk import ForwardKinematics
 from puppet.rig.pose import Pose
@@ -50,6 +51,33 @@ class Source:
     section: ViewSection
     name: str
     poses: list[tuple[float, np.ndarray]]  # (time, world matrices)
+    target_names: tuple[str, ...] = ()
+    targets: list[np.ndarray | None] | None = None  # per pose: the tick's binding targets
+    deform: DeformSection | None = None  # lattices the targets drive
+
+
+def _deform_of(config: Any) -> DeformSection | None:
+    section = config.sections.get("deform") if hasattr(config, "sections") else None
+    return section if isinstance(section, DeformSection) else None
+
+
+def _take_deform(header: dict[str, Any], path: Path, skeleton: Skeleton) -> DeformSection | None:
+    """The lattices of the config a take was recorded with (its header keeps the text)."""
+    import tomllib
+
+    from puppet.config.schema import Where
+    from puppet.deform.config import parse_deform_section
+
+    text = header.get("config")
+    if not isinstance(text, str):
+        return None
+    try:
+        table = tomllib.loads(text).get("deform")
+    except tomllib.TOMLDecodeError:
+        return None
+    if table is None:
+        return None
+    return parse_deform_section(table, Where(f"{path} (recorded config)", "deform"), skeleton)
 
 
 def _load_view(config: Any) -> ViewSection:
@@ -65,10 +93,14 @@ def _from_take(path: Path, times: list[float], config_path: str | None) -> Sourc
     take = read_take(path)
     skeleton = take.skeleton()
     section = DEFAULT
+    deform = None
     if config_path:
         from puppet.config import load
 
-        section = _load_view(load(config_path))
+        config = load(config_path)
+        section, deform = _load_view(config), _deform_of(config)
+    else:
+        deform = _take_deform(take.header, path, skeleton)
     if len(take.times) == 0:
         raise PuppetError(f"take {path} has no solved poses")
     columns = [skeleton.dof_index.get(d) for d in take.dofs]
@@ -83,7 +115,15 @@ def _from_take(path: Path, times: list[float], config_path: str | None) -> Sourc
                 pose.q[d] = float(np.interp(t, rel, take.q[:, k]))
         fk.compute(pose)
         poses.append((t, pose.world.copy()))
-    return Source(skeleton, section, path.stem, poses)
+    targets: list[np.ndarray | None] = []
+    trel = take.target_times - take.times[0]
+    for t in times:
+        if len(trel) == 0:
+            targets.append(None)
+            continue
+        row = [np.interp(t, trel, take.targets[:, k]) for k in range(take.targets.shape[1])]
+        targets.append(np.array(row, dtype=float))
+    return Source(skeleton, section, path.stem, poses, tuple(take.target_names), targets, deform)
 
 
 def _from_config(path: str, times: list[float]) -> Source:
@@ -92,14 +132,18 @@ def _from_config(path: str, times: list[float]) -> Source:
     config = load(path)
     skeleton = config.skeleton()
     section = _load_view(config)
+    deform = _deform_of(config)
+    names = tuple(b.target for b in config.bindings)
     if max(times) <= 0.0:
         world = rest_world(skeleton)
-        return Source(skeleton, section, Path(path).stem, [(t, world) for t in times])
+        poses0 = [(t, world) for t in times]
+        return Source(skeleton, section, Path(path).stem, poses0, names, None, deform)
     from puppet.daemon import Daemon
 
     # Run the daemon on its (mock) devices in real time and sample the mailbox.
     daemon = Daemon(config)
     poses: list[tuple[float, np.ndarray]] = []
+    targets: list[np.ndarray | None] = []
     daemon.start()
     try:
         start = time.perf_counter()
@@ -107,9 +151,10 @@ def _from_config(path: str, times: list[float]) -> Source:
             time.sleep(max(0.0, start + t - time.perf_counter()))
             tick = daemon.mailbox.get()
             poses.append((t, rest_world(skeleton) if tick is None else tick.world.copy()))
+            targets.append(None if tick is None else tick.targets.copy())
     finally:
         daemon.stop()
-    return Source(skeleton, section, Path(path).stem, poses)
+    return Source(skeleton, section, Path(path).stem, poses, names, targets, deform)
 
 
 def _camera(source: Source, mode: str, t: float, world: np.ndarray) -> Camera:
@@ -192,8 +237,20 @@ def _render(source: Source, args: argparse.Namespace, size: tuple[int, int]) -> 
     layers.mesh = section.mesh and not args.bones
     layers.bones, layers.grid, layers.axes = section.bones, section.grid, section.axes
     off.renderer.light = section.make_light()
+    deformer = None
+    if mesh is not None and source.deform is not None and source.deform.lattices:
+        from puppet.deform.mesh import MeshDeformer
+
+        deformer = MeshDeformer(
+            mesh.positions, mesh.normals, source.deform, rest_world(source.skeleton),
+            source.skeleton.index,
+        )  # fmt: skip
+        slots = deformer.slots(source.target_names)
     written = []
     for k, (t, world) in enumerate(source.poses):
+        if deformer is not None:
+            values = source.targets[k] if source.targets is not None else None
+            off.renderer.update_mesh(*deformer.apply(deformer.amounts(values, slots)))
         pixels = off.frame(Scene(world), _camera(source, args.camera, t, world))
         out = args.out if args.frames is None else args.frames / f"frame_{k:05d}.png"
         save_png(pixels, out)

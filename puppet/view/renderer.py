@@ -3,6 +3,7 @@
 The renderer owns GPU buffers for one skeleton and its mesh. Per frame it
 uploads only the skinning matrices (one small uniform block) and the line
 arrays; the mesh itself stays on the GPU and is skinned in the vertex shader.
+Bind positions and normals are re-uploaded only when a lattice deforms them.
 """
 
 from __future__ import annotations
@@ -123,15 +124,23 @@ class Renderer:
             fragment_shader=shaders.LIT_FRAGMENT,
         )
         self._skinned = prog
-        self._mesh_vbo = ctx.buffer(
-            np.ascontiguousarray(mesh.interleaved(), dtype=np.float32).tobytes()
-        )
+
+        def f32(a: np.ndarray) -> bytes:
+            return np.ascontiguousarray(a, dtype=np.float32).tobytes()
+
+        # Bind positions and normals in their own dynamic buffers: a lattice deformation
+        # (puppet.deform) re-uploads only them; colours, weights and joints stay put.
+        self._mesh_pos = ctx.buffer(f32(mesh.positions), dynamic=True)
+        self._mesh_nrm = ctx.buffer(f32(mesh.normals), dynamic=True)
+        self._mesh_vbo = ctx.buffer(f32(np.concatenate([mesh.colors, mesh.weights], axis=1)))
         self._mesh_jbo = ctx.buffer(np.ascontiguousarray(mesh.joints, dtype=np.int32).tobytes())
         self._mesh_ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         self._mesh_vao = ctx.vertex_array(
             prog,
             [
-                (self._mesh_vbo, "3f 3f 3f 4f", "in_pos", "in_normal", "in_color", "in_weights"),
+                (self._mesh_pos, "3f", "in_pos"),
+                (self._mesh_nrm, "3f", "in_normal"),
+                (self._mesh_vbo, "3f 4f", "in_color", "in_weights"),
                 (self._mesh_jbo, "4i", "in_joints"),
             ],
             index_buffer=self._mesh_ibo,
@@ -140,6 +149,14 @@ class Renderer:
         )
         self._bones_ubo = ctx.buffer(reserve=64 * n, dynamic=True)
         prog["Bones"].binding = 0
+
+    def update_mesh(self, positions: np.ndarray, normals: np.ndarray | None = None) -> None:
+        """Replace the mesh's bind-pose positions (and normals), e.g. after a lattice moved."""
+        if self._skinned is None:
+            return
+        self._mesh_pos.write(np.ascontiguousarray(positions, dtype=np.float32).tobytes())
+        if normals is not None:
+            self._mesh_nrm.write(np.ascontiguousarray(normals, dtype=np.float32).tobytes())
 
     # --- drawing -------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera, size: tuple[int, int], fbo: Any = None) -> None:

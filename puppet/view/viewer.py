@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from puppet.deform.config import DeformSection
+from puppet.deform.mesh import MeshDeformer
 from puppet.rig.skeleton import Skeleton
 from puppet.sink import Event, Mailbox, SinkContext, Tick
 from puppet.view.camera import Camera
@@ -41,6 +43,14 @@ def view_section(ctx: SinkContext | None) -> ViewSection:
     return section if isinstance(section, ViewSection) else DEFAULT
 
 
+def deform_section(ctx: SinkContext | None) -> DeformSection | None:
+    """The config's ``[[deform]]`` lattices, if any."""
+    config = getattr(ctx, "config", None)
+    sections = getattr(config, "sections", None) or {}
+    section = sections.get("deform")
+    return section if isinstance(section, DeformSection) else None
+
+
 class Viewer:
     """Draws the latest tick with a chosen camera into any framebuffer."""
 
@@ -54,6 +64,7 @@ class Viewer:
         target_names: Sequence[str] = (),
         stats: Callable[[], Mapping[str, float]] | None = None,
         mesh_resolution: int | None = None,
+        deform: DeformSection | None = None,
     ) -> None:
         self.skeleton = skeleton
         self.section = section
@@ -77,6 +88,15 @@ class Viewer:
         self.show_hud = section.hud
         self._rest = rest_world(skeleton)
         self._world_now = self._rest
+        # Lattices deform the bind pose on the CPU when an amount changes; the GPU skins it.
+        self.deformer: MeshDeformer | None = None
+        if deform is not None and deform.lattices:
+            self.deformer = MeshDeformer(
+                mesh.positions, mesh.normals, deform, self._rest, skeleton.index
+            )
+            self._deform_slots = self.deformer.slots(self.target_names)
+            self._amounts = self.deformer.rest_amounts.copy()
+        self.deform_times: deque[float] = deque(maxlen=120)
         self._hud: np.ndarray | None = None
         self._hud_at = 0.0
         self.frame_times: deque[float] = deque(maxlen=120)
@@ -94,6 +114,7 @@ class Viewer:
             channel_names=ctx.channel_names,
             target_names=ctx.target_names,
             stats=stats,
+            deform=deform_section(ctx),
         )
 
     # --- state -----------------------------------------------------------------------
@@ -137,6 +158,21 @@ class Viewer:
                     effectors = np.array([world[self.skeleton.index[g], :3, 3] for g in goals])
         return Scene(world, targets, effectors)
 
+    def update_deform(self, targets: np.ndarray | None) -> bool:
+        """Re-deform the bind pose when a lattice's amount changed; True when it did."""
+        d = self.deformer
+        if d is None:
+            return False
+        amounts = d.amounts(targets, self._deform_slots)
+        if np.array_equal(amounts, self._amounts):
+            return False
+        t0 = time.perf_counter()
+        positions, normals = d.apply(amounts)
+        self.renderer.update_mesh(positions, normals)
+        self._amounts = amounts
+        self.deform_times.append(time.perf_counter() - t0)
+        return True
+
     # --- drawing ---------------------------------------------------------------------
     def draw(self, mailbox: Mailbox | None, size: tuple[int, int], fbo: Any = None) -> None:
         t0 = time.perf_counter()
@@ -146,6 +182,7 @@ class Viewer:
             if tick.events:
                 self.record.feed(tick.events)
         self._world_now = self._rest if tick is None else tick.world
+        self.update_deform(None if tick is None else tick.targets)
         scene = self.scene(tick)
         camera = self.camera()
         self.renderer.render(scene, camera, size, fbo)
