@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -81,9 +82,11 @@ class Lattice:
         return (self.degree[0] + 1, self.degree[1] + 1, self.degree[2] + 1)
 
     def rest_local(self) -> np.ndarray:
-        """The rest grid in lattice coordinates: ``(l+1, m+1, n+1, 3)`` of (i/l, j/m, k/n)."""
-        axes = [np.linspace(0.0, 1.0, d + 1) for d in self.degree]
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        """The rest grid in lattice coordinates: ``(l+1, m+1, n+1, 3)`` of (i/l, j/m, k/n).
+
+        Shared and read-only (made once per degree): copy it to change it.
+        """
+        return _rest_grid(self.degree)
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Lattice coordinates → world points (any leading shape)."""
@@ -237,6 +240,14 @@ def bend(grid: np.ndarray, amount: float, axis: int, anchor: str = "center") -> 
 
 
 _PRESET_FUNCS = {"squash": squash, "bulge": bulge, "taper": taper, "twist": twist, "bend": bend}
+
+
+@cache
+def _rest_grid(degree: tuple[int, int, int]) -> np.ndarray:
+    axes = [np.linspace(0.0, 1.0, d + 1) for d in degree]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    grid.flags.writeable = False
+    return grid
 
 
 def preset_local(

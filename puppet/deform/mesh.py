@@ -22,6 +22,13 @@ from puppet.deform.config import DeformSection, DeformSpec
 from puppet.deform.lattice import Lattice, preset_local
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of ``(n, 3)`` arrays (np.cross costs 4× this on small arrays)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
 @dataclass
 class _Bound:
     """One lattice and the vertices inside it, with their precomputed weights."""
@@ -90,12 +97,9 @@ class MeshDeformer:
             # A normal maps by J⁻ᵀ with J = Jp M⁻¹ (M: the edges as columns), so by
             # Jp⁻ᵀ (Mᵀ n); Jp⁻ᵀ ∝ its cofactor matrix, columns jb×jc, jc×ja, ja×jb.
             v = nrm[b.index] @ b.lattice.edges.T
-            n = (
-                np.cross(jb, jc) * v[:, :1]
-                + np.cross(jc, ja) * v[:, 1:2]
-                + np.cross(ja, jb) * v[:, 2:]
-            )
-            det = np.einsum("ij,ij->i", ja, np.cross(jb, jc))
+            bc = _cross(jb, jc)
+            n = bc * v[:, :1] + _cross(jc, ja) * v[:, 1:2] + _cross(ja, jb) * v[:, 2:]
+            det = np.einsum("ij,ij->i", ja, bc)
             n *= np.sign(det)[:, None]  # an inverted lattice would flip the normals
             nrm[b.index] = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
         return pos.astype(np.float32), nrm.astype(np.float32)
