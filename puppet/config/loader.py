@@ -234,11 +234,10 @@ def _check_bindings(
         from puppet.pipeline import ik_coordinates
 
         ik_coords = ik_coordinates(sections["ik"], skeleton)
-    targets = list(skeleton.dof_names) + list(ik_coords)
-    # Sections may add plain targets of their own (deform.<name>.amount).
-    for section in sections.values():
-        if hasattr(section, "binding_targets"):
-            targets += list(section.binding_targets())
+    from puppet.pipeline import section_targets
+
+    # sections may add plain targets of their own (deform.<name>.amount)
+    targets = [*skeleton.dof_names, *ik_coords, *section_targets(sections)]
     for i, b in enumerate(bindings):
         w = where.index(i)
         if b.target not in targets:
