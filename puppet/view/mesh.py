@@ -63,10 +63,6 @@ class Mesh:
     def n_triangles(self) -> int:
         return len(self.indices)
 
-    def interleaved(self) -> np.ndarray:
-        """float32 rows: position, normal, colour, weights (13 floats)."""
-        return np.concatenate([self.positions, self.normals, self.colors, self.weights], axis=1)
-
 
 def rest_world(skeleton: Skeleton) -> np.ndarray:
     pose = Pose(skeleton)
