@@ -92,6 +92,7 @@ class Renderer:
         self.layers = Layers()
         self.light = Light()
         self.background = BACKGROUND
+        self._static: list[Any] = []  # GL objects to release with the renderer
         self._grid = geometry.grid_lines()
         self._axes = geometry.axes_lines()
         self._lit = ctx.program(
@@ -101,6 +102,9 @@ class Renderer:
             vertex_shader=shaders.LINE_VERTEX, fragment_shader=shaders.LINE_FRAGMENT
         )
         self._line_stream = _Stream(ctx, self._lines, "3f 3f", ("in_pos", "in_color"), 24)
+        # Grid and axes never change: static buffers, uploaded once.
+        self._grid_vao = self._static_lines(self._grid)
+        self._axes_vao = self._static_lines(self._axes)
         self._tri_stream = _Stream(
             ctx, self._lit, "3f 3f 3f", ("in_pos", "in_normal", "in_color"), 36
         )
@@ -115,6 +119,13 @@ class Renderer:
         self._hud_vao = ctx.vertex_array(self._hud_prog, [(self._hud_vbo, "2f", "in_uv")])
         self._hud_tex: Any = None
         self._hud_image: np.ndarray | None = None  # what the texture holds
+
+    def _static_lines(self, data: np.ndarray) -> Any:
+        buffer = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
+        self._static.append(buffer)
+        vao = self.ctx.vertex_array(self._lines, [(buffer, "3f 3f", "in_pos", "in_color")])
+        self._static.append(vao)
+        return vao
 
     def _init_mesh(self, mesh: Mesh) -> None:
         ctx = self.ctx
@@ -177,9 +188,9 @@ class Renderer:
         self._lit["view_proj"].write(vp)
         self._lit["light_pos"].value = light
         if layers.grid:
-            self._line_stream.draw(self._grid, mgl.LINES)
+            self._grid_vao.render(mgl.LINES)
         if layers.axes:
-            self._line_stream.draw(self._axes, mgl.LINES)
+            self._axes_vao.render(mgl.LINES)
         world = scene.world
         if layers.mesh and self._skinned is not None and self.mesh is not None:
             self._bones_ubo.write(_gl(skin_matrices(world, self.mesh.inverse_bind)))
@@ -245,3 +256,6 @@ class Renderer:
     def release(self) -> None:
         self._line_stream.release()
         self._tri_stream.release()
+        for obj in reversed(self._static):  # each VAO before its buffer
+            obj.release()
+        self._static.clear()
