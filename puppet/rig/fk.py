@@ -6,7 +6,9 @@ arithmetic, so FK is arranged as a handful of wide calls:
 * every rotation dof's matrix is gathered from one vector of 0, 1 and the
   dofs' sines and cosines (only rotations about other than ±x, ±y, ±z need
   arithmetic, Rodrigues);
-* each joint multiplies at most three of them (identity-padded slots);
+* each joint's product of its (at most three) dof matrices is expanded at
+  construction into sums of products of those entries, so a tick gathers the
+  factors and multiplies and adds them elementwise (no stacked 3×3 matmuls);
 * world matrices are composed by pointer jumping: in round k every joint
   multiplies in the product of its 2^k nearest ancestors, so a tree of depth D
   takes ⌈log₂(D + 1)⌉ rounds of two calls each instead of one round per level.
@@ -49,6 +51,19 @@ def _principal(axis: np.ndarray) -> tuple[int, float] | None:
     return None
 
 
+def _expand(mats: list[list[int]], zero: int, one: int) -> list[list[tuple[int, ...]]]:
+    """The product of 3×3 matrices (row-major entry indices) as, per entry, its
+    terms: tuples of entry indices to multiply (zeros dropped, ones left out)."""
+    cur: list[list[tuple[int, ...]]] = [[()] if i % 4 == 0 else [] for i in range(9)]
+    for m in mats:
+        cur = [
+            [t + ((m[3 * j + k],) if m[3 * j + k] != one else ()) for j in range(3)
+             for t in cur[3 * i + j] if m[3 * j + k] != zero]
+            for i in range(3) for k in range(3)
+        ]  # fmt: skip
+    return cur
+
+
 class ForwardKinematics:
     """Precomputed FK for one skeleton; ``compute(pose)`` fills ``pose.world``."""
 
@@ -81,7 +96,6 @@ class ForwardKinematics:
             b, e = (a + 1) % 3, (a + 2) % 3  # R_a: the (b, e) block is (cos, −sin; sin, cos)
             m[b][b], m[b][e], m[e][b], m[e][e] = c, s_neg, s_pos, c
             entries.append([m[i][j] for i in range(3) for j in range(3)])
-        identity = [one, zero, zero, zero, one, zero, zero, zero, one]
         self._general = np.array(general, dtype=np.intp)
         k = np.array([_cross_matrix(skeleton.dof_axis[rot[r]]) for r in general]).reshape(-1, 3, 3)
         k2 = np.einsum("nij,njk->nik", k, k)
@@ -89,23 +103,46 @@ class ForwardKinematics:
         self._k = k.reshape(-1, 9)
         self._k2 = k2.reshape(-1, 9)
         self._tmp9 = np.empty((len(general), 9))
-        self._trig = np.zeros(2 + 3 * n_rot + 9 * len(general))
+        # Each joint's local 4×4 is read from one vector,
+        #   [0, 1, sin θ, cos θ, −sin θ, general-axis matrices, local positions (3n)],
+        # its rotation being the product of its dofs' matrices. Their entries are
+        # such values, so the product is expanded here into sums of products: per
+        # entry at most ``n_terms`` terms of ``n_factors`` factors (Euler angles
+        # about principal axes: 2 of 3). A tick gathers the factors, multiplies
+        # and adds them: a few wide elementwise calls write every local matrix,
+        # contiguous, instead of stacked 3×3 matmuls and strided copies.
+        pos0 = 2 + 3 * n_rot + 9 * len(general)
+        self._trig = np.zeros(pos0 + 3 * n)
         self._trig[one] = 1.0
+        self._positions = self._trig[pos0:].reshape(n, 3)
+        self._positions[...] = skeleton.offsets
+        if len(rot) and rot[-1] - rot[0] + 1 == len(rot):  # a run of q: a view, no gather
+            self._theta_slice: slice | None = slice(int(rot[0]), int(rot[-1]) + 1)
+        else:
+            self._theta_slice = None
         self._theta = np.empty(n_rot)
-        # Slot table: entry indices of joint j's s-th rotation matrix at [s, j]
-        # (the identity for unused slots), slot-major so that each slot's
-        # matrices are contiguous: a stacked matmul on strided operands leaves
-        # BLAS for a much slower loop.
         per_joint: list[list[list[int]]] = [[] for _ in range(n)]
         for r, d in enumerate(rot):
             per_joint[int(skeleton.dof_joint[d])].append(entries[r])
-        self._n_slots = max((len(m) for m in per_joint), default=0)
-        table = np.empty((max(self._n_slots, 1), n, 9), dtype=np.intp)
+        expanded: list[list[list[tuple[int, ...]]]] = []
         for j, mats in enumerate(per_joint):
-            for s in range(table.shape[0]):
-                table[s, j] = mats[s] if s < len(mats) else identity
+            r3 = _expand(mats, zero, one)
+            expanded.append(
+                [*r3[0:3], [(pos0 + 3 * j,)], *r3[3:6], [(pos0 + 3 * j + 1,)],
+                 *r3[6:9], [(pos0 + 3 * j + 2,)], [], [], [], [()]]
+            )  # fmt: skip
+        terms = [t for joint in expanded for entry in joint for t in entry]
+        n_factors = max(max(len(t) for t in terms), 1)
+        n_terms = max(len(entry) for joint in expanded for entry in joint)
+        table = np.full((n_factors, n_terms, n, 16), one, dtype=np.intp)
+        for j, joint in enumerate(expanded):
+            for e, entry in enumerate(joint):
+                table[0, len(entry) :, j, e] = zero  # padding terms are 0
+                for t, term in enumerate(entry):
+                    table[: len(term), t, j, e] = term
         self._table = table
-        self._pair = np.empty((n, 3, 3))
+        self._terms = np.empty((n_terms, n, 16))
+        self._prod = np.empty((n, 16))
         # Translation: joint tj's local position = offset + (A @ q[trans]) for the
         # joints that have translation dofs.
         self._trans = trans
@@ -118,67 +155,72 @@ class ForwardKinematics:
         self._tmatrix = tmatrix.reshape(3 * len(self._tjoints), len(trans))
         # Pointer jumping works on (n + 1) matrices: the last one is the identity
         # "above the root". Two buffers alternate between rounds; the last round
-        # writes into the pose. Offsets and bottom rows never change: set once.
+        # writes into the pose.
         self._jumps = jump_tables(skeleton.parents)
         self._ext = np.tile(np.eye(4), (n + 1, 1, 1))
-        self._ext[:n, :3, 3] = skeleton.offsets
         self._scratch = (np.tile(np.eye(4), (n + 1, 1, 1)), np.tile(np.eye(4), (n + 1, 1, 1)))
-
-    def _rotations(self, q: np.ndarray, out: np.ndarray) -> None:
-        """Each joint's local rotation (its dofs' matrices multiplied in order) into ``out``."""
-        if self._n_slots == 0:
-            out[...] = np.eye(3)
-            return
-        n_rot = len(self._rot)
-        theta, trig = self._theta, self._trig
-        np.take(q, self._rot, out=theta)
-        sin, cos = trig[2 : 2 + n_rot], trig[2 + n_rot : 2 + 2 * n_rot]
-        np.sin(theta, out=sin)
-        np.cos(theta, out=cos)
-        np.negative(sin, out=trig[2 + 2 * n_rot : 2 + 3 * n_rot])
-        if len(self._general):
-            rm = trig[2 + 3 * n_rot :].reshape(-1, 9)
-            np.multiply(self._k, sin[self._general, None], out=rm)
-            np.multiply(self._k2, cos[self._general, None], out=self._tmp9)
-            rm -= self._tmp9
-            rm += self._a
-        g = trig[self._table].reshape(len(self._table), -1, 3, 3)  # (slots, n, 3, 3)
-        if self._n_slots == 1:
-            out[...] = g[0]
-            return
-        pair = self._pair
-        np.matmul(g[0], g[1], out=pair)
-        if self._n_slots == 3:
-            np.matmul(pair, g[2], out=g[0])
-            pair = g[0]
-        out[...] = pair
-
-    def _translations(self, q: np.ndarray, out: np.ndarray) -> None:
-        """Local positions of the joints with translation dofs into ``out[tj, :3, 3]``."""
-        moved = self._toffset + (self._tmatrix @ q[self._trans]).reshape(-1, 3)
-        out[self._tjoints, :3, 3] = moved
 
     def local(self, q: np.ndarray, out: np.ndarray) -> None:
         """Local 4×4 matrices of every joint into ``out`` (n_joints, 4, 4)."""
-        self._rotations(q, out[:, :3, :3])
-        out[:, :3, 3] = self.skeleton.offsets
+        if out.flags.c_contiguous:
+            self._local(q, out.reshape(-1, 16))
+        else:
+            self._local(q, self._prod)
+            out[...] = self._prod.reshape(out.shape)
+
+    def _local(self, q: np.ndarray, flat: np.ndarray) -> None:
+        """Local matrices into ``flat`` (n_joints, 16), contiguous."""
+        trig = self._trig
+        n_rot = len(self._rot)
+        if n_rot:
+            sl = self._theta_slice
+            theta = q[sl] if sl is not None else np.take(q, self._rot, out=self._theta)
+            sin, cos = trig[2 : 2 + n_rot], trig[2 + n_rot : 2 + 2 * n_rot]
+            np.sin(theta, out=sin)
+            np.cos(theta, out=cos)
+            np.negative(sin, out=trig[2 + 2 * n_rot : 2 + 3 * n_rot])
+            if len(self._general):
+                rm = trig[2 + 3 * n_rot : 2 + 3 * n_rot + 9 * len(self._general)].reshape(-1, 9)
+                np.multiply(self._k, sin[self._general, None], out=rm)
+                np.multiply(self._k2, cos[self._general, None], out=self._tmp9)
+                rm -= self._tmp9
+                rm += self._a
         if len(self._trans):
-            self._translations(q, out)
+            moved = self._toffset + (self._tmatrix @ q[self._trans]).reshape(-1, 3)
+            self._positions[self._tjoints] = moved
+        g = trig[self._table]  # (factors, terms, n, 16)
+        n_factors, n_terms = g.shape[0], g.shape[1]
+        if n_factors == 1:
+            terms = g[0]
+        elif n_terms == 1:
+            prod = g[0, 0]
+            for f in range(1, n_factors - 1):
+                prod = np.multiply(prod, g[f, 0], out=self._terms[0])
+            np.multiply(prod, g[-1, 0], out=flat)
+            return
+        else:
+            terms = g[0]
+            for f in range(1, n_factors):
+                terms = np.multiply(terms, g[f], out=self._terms)
+        if n_terms == 1:
+            np.copyto(flat, terms[0])
+            return
+        np.add(terms[0], terms[1], out=flat)
+        for t in range(2, n_terms):
+            flat += terms[t]
 
     def compute(self, pose: Pose) -> None:
         """FK: ``pose.q`` → ``pose.local`` and ``pose.world``."""
         ext = self._ext
         n = len(ext) - 1
         q = pose.q
-        self._rotations(q, ext[:n, :3, :3])
-        if len(self._trans):
-            self._translations(q, ext)
+        self._local(q, ext[:n].reshape(n, 16))
         np.copyto(pose.local, ext[:n])
         jumps = self._jumps
         if not jumps:  # roots only
             np.copyto(pose.world, ext[:n])
             return
-        # ``ext`` keeps the locals (its offsets are written once), so rounds
+        # ``ext`` keeps the locals, so rounds
         # alternate between two scratch buffers; the last one writes the pose.
         src = ext
         last = len(jumps) - 1

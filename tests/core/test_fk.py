@@ -177,6 +177,9 @@ def test_fk_matches_joint_by_joint_composition(sk: Skeleton, seed: int) -> None:
     local = np.tile(np.eye(4), (sk.n_joints, 1, 1))
     fk.local(q, local)
     assert np.allclose(pose.local, local, atol=1e-12)
+    wide = np.zeros((sk.n_joints, 4, 8))  # a strided destination gets the same matrices
+    fk.local(q, wide[:, :, 2:6])
+    assert np.array_equal(wide[:, :, 2:6], local) and not wide[:, :, :2].any()
     # a second pose through the same instance: no state leaks between calls
     pose.q[:] = 0.5 * q
     fk.compute(pose)
