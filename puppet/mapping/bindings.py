@@ -165,9 +165,10 @@ class Mapping:
         if self.n == 0:
             return self.values
         x, tmp = self._x, self._tmp
-        fresh_in = np.take(fresh, self.src, out=self._fresh)
+        # ndarray.take, not np.take: the function's Python wrapper costs ~2 µs a call here
+        fresh_in = fresh.take(self.src, None, self._fresh)
         if self._single:
-            np.take(channels, self.src, out=x)
+            channels.take(self.src, None, x)
             all_fresh = np.count_nonzero(fresh_in) == self.n
             stale = None if all_fresh else ~fresh_in
         else:
@@ -212,7 +213,7 @@ class Mapping:
             self._stale(x, np.zeros(self.n, dtype=bool) if stale is None else stale, now)
         self._bank.apply(x, dt)
         if self._permuted:
-            np.take(x, self._inv, out=self.out)
+            x.take(self._inv, None, self.out)
         else:
             np.copyto(self.out, x)
         np.multiply(self.out, self.to_internal, out=self.values)

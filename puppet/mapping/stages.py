@@ -68,7 +68,9 @@ def rate(
 ) -> None:
     """Rate mode: integrate ``x·speed`` into ``position`` (in place), bounded."""
     position += x * speed * dt
-    np.clip(position, lo, hi, out=position)
+    # maximum/minimum rather than np.clip, whose Python wrapper costs several µs a call
+    np.maximum(position, lo, out=position)
+    np.minimum(position, hi, out=position)
 
 
 def clamp(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -159,6 +159,7 @@ class ForwardKinematics:
         self._jumps = jump_tables(skeleton.parents)
         self._ext = np.tile(np.eye(4), (n + 1, 1, 1))
         self._scratch = (np.tile(np.eye(4), (n + 1, 1, 1)), np.tile(np.eye(4), (n + 1, 1, 1)))
+        self._gathered = np.empty((n, 4, 4))
 
     def local(self, q: np.ndarray, out: np.ndarray) -> None:
         """Local 4×4 matrices of every joint into ``out`` (n_joints, 4, 4)."""
@@ -174,7 +175,7 @@ class ForwardKinematics:
         n_rot = len(self._rot)
         if n_rot:
             sl = self._theta_slice
-            theta = q[sl] if sl is not None else np.take(q, self._rot, out=self._theta)
+            theta = q[sl] if sl is not None else q.take(self._rot, None, self._theta)
             sin, cos = trig[2 : 2 + n_rot], trig[2 + n_rot : 2 + 2 * n_rot]
             np.sin(theta, out=sin)
             np.cos(theta, out=cos)
@@ -222,9 +223,12 @@ class ForwardKinematics:
             return
         # ``ext`` keeps the locals, so rounds
         # alternate between two scratch buffers; the last one writes the pose.
+        # ndarray.take into a buffer gathers the ancestors faster than src[up].
         src = ext
         last = len(jumps) - 1
+        gathered = self._gathered
         for k, up in enumerate(jumps):
             dst = pose.world if k == last else self._scratch[k % 2]
-            np.matmul(src[up], src[:n], out=dst[:n])
+            src.take(up, 0, gathered)
+            np.matmul(gathered, src[:n], out=dst[:n])
             src = dst
