@@ -152,6 +152,15 @@ class Mapping:
         self._use_deadband = bool(np.any(self.dead > 0))
         self._use_expo = bool(np.any(self.expo_amount > 0))
         self._use_scale = self._use_normalise or bool(np.any(sign < 0))
+        # With no curve between them, the deadband's rescale 1/(1 − w) is folded
+        # into the output scale: one numpy call fewer a tick.
+        self._fold_dead = (
+            self._use_deadband
+            and self._use_scale
+            and not self._use_expo
+            and not len(self.power_idx)
+        )
+        self._half_dead = self._half / self._dead_scale if self._fold_dead else self._half
         self._use_clamp = bool(
             np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi))
         )
@@ -188,7 +197,8 @@ class Mapping:
             np.maximum(x, self._neg_dead, out=tmp)
             np.minimum(tmp, self.dead, out=tmp)
             x -= tmp
-            x /= self._dead_scale
+            if not self._fold_dead:
+                x /= self._dead_scale
         if self._use_expo:  # stages.expo: x·((1 − a) + a·x²)
             np.multiply(x, x, out=tmp)
             tmp *= self.expo_amount
@@ -197,7 +207,7 @@ class Mapping:
         if len(self.power_idx):
             x[self.power_idx] = stages.power(x[self.power_idx], self.power_exp)
         if self._use_scale:  # invert and stages.scale
-            x *= self._half
+            x *= self._half_dead
             x += self._mid
         if len(self.rate_idx):
             # A stale stick stops the integrator instead of driving it.

@@ -95,9 +95,12 @@ class OneEuro(Filter):
         self.beta = beta
         self.d_cutoff = d_cutoff
         self.dx = np.zeros(len(idx))
-        # α = 1 / (1 + τ/dt) with τ = 1 / (2π·cutoff), written as u / (u + 1), u = 2π·cutoff·dt
-        with np.errstate(divide="ignore"):  # a zero cutoff: τ = ∞, α = 0 (holds)
+        with np.errstate(divide="ignore"):  # a zero cutoff: τ = ∞ (the derivative holds)
             self._tau_d = 1.0 / (2.0 * math.pi * d_cutoff)
+        # 2π·cutoff = 2π·min_cutoff + 2π·β·|dx|, scaled once here
+        self._w_min = 2.0 * math.pi * min_cutoff
+        self._w_beta = 2.0 * math.pi * beta
+        self._finite_tau = bool(np.isfinite(self._tau_d).all())
         self._a = np.zeros(len(idx))
         self._b = np.zeros(len(idx))
 
@@ -105,20 +108,25 @@ class OneEuro(Filter):
         self.dx[:] = 0.0
 
     def _shape(self, diff: np.ndarray, dt: float) -> None:
-        a, b = self._a, self._b
-        # derivative, low-passed at d_cutoff: dx += α_d·(diff/dt − dx), α_d = dt / (dt + τ_d)
+        # The textbook steps, rearranged into fewer numpy calls (each costs more
+        # than its arithmetic at these sizes), equal to rounding:
+        #   dx += α_d·(diff/dt − dx), α_d = dt / (dt + τ_d)  ⇔  dx = (τ_d·dx + diff) / (dt + τ_d)
+        #   α = u / (1 + u), u = 2π·cutoff·dt                ⇔  α = w / (w + 1/dt), w = 2π·cutoff
+        a, b, dx = self._a, self._b, self.dx
         np.add(self._tau_d, dt, out=a)
-        np.divide(dt, a, out=a)
-        np.divide(diff, dt, out=b)
-        b -= self.dx
-        b *= a
-        self.dx += b
-        # adaptive cutoff → α, then the value itself
-        np.abs(self.dx, out=a)
-        a *= self.beta
-        a += self.min_cutoff
-        a *= 2.0 * math.pi * dt
-        np.add(a, 1.0, out=b)
+        if self._finite_tau:
+            dx *= self._tau_d
+            dx += diff
+            dx /= a
+        else:  # τ_d = ∞ would make ∞/∞ above; this form leaves dx as it is there
+            np.multiply(dx, dt, out=b)
+            np.subtract(diff, b, out=b)
+            b /= a
+            dx += b
+        np.abs(dx, out=a)
+        a *= self._w_beta
+        a += self._w_min
+        np.add(a, 1.0 / dt, out=b)
         a /= b
         diff *= a
 

@@ -333,3 +333,37 @@ def test_filter_bank_equals_standalone_filters() -> None:
         for f in alone:
             f.apply(b, 0.004)
         assert np.array_equal(a, b)
+
+
+def _one_euro_reference(xs: np.ndarray, dts: np.ndarray, mc: float, beta: float, dc: float):  # type: ignore[no-untyped-def]
+    """Casiez et al.'s One Euro filter as written in the paper, one value at a time."""
+
+    def alpha(cutoff: float, dt: float) -> float:
+        tau = 1.0 / (2.0 * math.pi * cutoff) if cutoff > 0 else math.inf
+        return 1.0 / (1.0 + tau / dt)
+
+    y, dx, out = float(xs[0]), 0.0, [float(xs[0])]
+    for x, dt in zip(xs[1:], dts[1:]):
+        dx += alpha(dc, dt) * ((x - y) / dt - dx)
+        y += alpha(mc + beta * abs(dx), dt) * (x - y)
+        out.append(y)
+    return np.array(out)
+
+
+def test_one_euro_matches_the_paper_over_thousands_of_ticks() -> None:
+    rng = np.random.default_rng(7)
+    n = 3000
+    t = np.cumsum(rng.uniform(0.0008, 0.0012, n))  # a jittery 1 kHz loop
+    dts = np.diff(t, prepend=t[0] - 0.001)
+    xs = np.sin(3.0 * t) + rng.normal(0.0, 0.02, n)
+    params = [(1.0, 0.5, 1.0), (0.3, 4.0, 2.5), (2.0, 0.0, 0.0)]  # the last: τ_d = ∞
+    with np.errstate(divide="ignore"):
+        f = OneEuro(np.arange(3), *(np.array(c) for c in zip(*params)))
+    got = []
+    for x, dt in zip(xs, dts):
+        v = np.full(3, x)
+        f.apply(v, float(dt))
+        got.append(v)
+    for k, (mc, beta, dc) in enumerate(params):
+        expected = _one_euro_reference(xs, dts, mc, beta, dc)
+        assert np.allclose(np.array(got)[:, k], expected, rtol=0, atol=1e-12), k
