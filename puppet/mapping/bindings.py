@@ -161,6 +161,23 @@ class Mapping:
             and not len(self.power_idx)
         )
         self._half_dead = self._half / self._dead_scale if self._fold_dead else self._half
+        # Centred ranges with no curve: normalise, deadband and scale are piecewise
+        # linear, so they are done in the device's units: clip to the input range,
+        # take out the deadband around the centre, then one gain and offset
+        # (7 numpy calls where the stages one by one take 9).
+        self._raw = self._use_normalise and self._symmetric and not self._use_expo
+        self._raw = self._raw and not len(self.power_idx)
+        span = self._span_hi
+        self._raw_lo = self._center + self._norm_lo * span
+        self._raw_hi = self._center + self._norm_hi * span
+        self._raw_dead_lo = self._center - self.dead * span
+        self._raw_dead_hi = self._center + self.dead * span
+        if self._use_deadband:  # x − clip(x, c ± w·s) is centred already
+            self._raw_gain = self._half / self._dead_scale / span
+            self._raw_offset = self._mid
+        else:
+            self._raw_gain = self._half / span
+            self._raw_offset = self._mid - self._raw_gain * self._center
         self._use_clamp = bool(
             np.any(np.isfinite(self.clamp_lo)) or np.any(np.isfinite(self.clamp_hi))
         )
@@ -184,7 +201,16 @@ class Mapping:
             x[:] = stages.weighted_sum(channels, self.src, self.owner, self.weight, self.n)
             stale = np.bincount(self.owner, weights=~fresh_in, minlength=self.n) > 0
             all_fresh = not stale.any()
-        if self._use_normalise:  # stages.normalise, in place
+        if self._raw:  # normalise, deadband, invert and scale in the device's units
+            np.maximum(x, self._raw_lo, out=x)
+            np.minimum(x, self._raw_hi, out=x)
+            if self._use_deadband:
+                np.maximum(x, self._raw_dead_lo, out=tmp)
+                np.minimum(tmp, self._raw_dead_hi, out=tmp)
+                x -= tmp
+            x *= self._raw_gain
+            x += self._raw_offset
+        elif self._use_normalise:  # stages.normalise, in place
             np.subtract(x, self._center, out=x)
             if self._symmetric:
                 np.divide(x, self._span_hi, out=x)
@@ -193,7 +219,7 @@ class Mapping:
                 np.divide(x, np.where(self._mask, self._span_lo, self._span_hi), out=x)
             np.maximum(x, self._norm_lo, out=x)
             np.minimum(x, self._norm_hi, out=x)
-        if self._use_deadband:  # stages.deadband: x − clip(x, ±w), rescaled
+        if self._use_deadband and not self._raw:  # stages.deadband: x − clip(x, ±w), rescaled
             np.maximum(x, self._neg_dead, out=tmp)
             np.minimum(tmp, self.dead, out=tmp)
             x -= tmp
@@ -206,7 +232,7 @@ class Mapping:
             x *= tmp
         if len(self.power_idx):
             x[self.power_idx] = stages.power(x[self.power_idx], self.power_exp)
-        if self._use_scale:  # invert and stages.scale
+        if self._use_scale and not self._raw:  # invert and stages.scale
             x *= self._half_dead
             x += self._mid
         if len(self.rate_idx):

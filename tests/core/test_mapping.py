@@ -367,3 +367,31 @@ def test_one_euro_matches_the_paper_over_thousands_of_ticks() -> None:
     for k, (mc, beta, dc) in enumerate(params):
         expected = _one_euro_reference(xs, dts, mc, beta, dc)
         assert np.allclose(np.array(got)[:, k], expected, rtol=0, atol=1e-12), k
+
+
+@given(binding_sets(), st.lists(st.floats(-150, 150), min_size=12, max_size=12))
+@settings(max_examples=60, deadline=None)
+def test_centred_bindings_without_curves_match_the_stages(
+    bindings: list[BindingConfig], xs: list[float]
+):  # type: ignore[no-untyped-def]
+    # Centred ranges and no curve take the device-units path (clip, deadband, one gain).
+    from dataclasses import replace
+
+    def centred(c: CalibrateConfig) -> CalibrateConfig:
+        # whole-number ends an even distance apart: the centre and both spans are exact
+        half = max(1, int(abs(c.in_max - c.in_min) / 2))
+        lo = float(int(c.in_min))
+        top = lo + math.copysign(2 * half, c.in_max - c.in_min)
+        return replace(c, in_min=lo, in_max=top, center=None)
+
+    bindings = [
+        replace(b, curve=None, calibrate=centred(b.calibrate) if b.calibrate else None)
+        for b in bindings
+    ]
+    n = len(bindings)
+    m = Mapping(bindings, lambda c: int(c[1:]), [0.0] * n, [True] * n)
+    assert m._raw == any(b.calibrate for b in bindings)
+    frame = np.array(xs[:n])
+    m.step(frame, np.ones(n, dtype=bool), 0.0, 0.01)
+    expected = np.array([_reference(b, x) for b, x in zip(bindings, frame)])
+    assert np.allclose(m.out, expected, rtol=1e-12, atol=1e-12)
