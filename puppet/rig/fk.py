@@ -132,8 +132,8 @@ class ForwardKinematics:
                  *r3[6:9], [(pos0 + 3 * j + 2,)], [], [], [], [()]]
             )  # fmt: skip
         terms = [t for joint in expanded for entry in joint for t in entry]
-        n_factors = max(max(len(t) for t in terms), 1)
-        n_terms = max(len(entry) for joint in expanded for entry in joint)
+        n_factors = max((len(t) for t in terms), default=1) or 1
+        n_terms = max((len(entry) for joint in expanded for entry in joint), default=1)
         table = np.full((n_factors, n_terms, n, 16), one, dtype=np.intp)
         for j, joint in enumerate(expanded):
             for e, entry in enumerate(joint):
