@@ -73,39 +73,25 @@ def _window_fps(config: Any, frames: int) -> dict[str, float]:
     """Run the real window for ``frames`` frames while a thread feeds its mailbox."""
     import contextlib
     import os
-    import shutil
-    import subprocess
 
+    from puppet.view.xvfb import private_display
+
+    with contextlib.ExitStack() as stack:
+        if not os.environ.get("DISPLAY") and stack.enter_context(private_display()) is None:
+            return {}
+        return _window_run(config, frames)
+
+
+def _window_run(config: Any, frames: int) -> dict[str, float]:
     from puppet.rig.fk import ForwardKinematics
     from puppet.rig.pose import Pose
     from puppet.sink import Mailbox, SinkContext, Tick
     from puppet.view.app import run_window
 
-    xvfb = None
-    old = os.environ.get("DISPLAY")
-    if not old:
-        if shutil.which("Xvfb") is None:
-            return {}
-        read_fd, write_fd = os.pipe()
-        xvfb = subprocess.Popen(
-            ["Xvfb", "-displayfd", str(write_fd), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(write_fd,),
-        )  # fmt: skip
-        os.close(write_fd)
-        with os.fdopen(read_fd) as pipe:
-            number = pipe.readline().strip()
-        if not number:
-            xvfb.kill()
-            return {}
-        os.environ["DISPLAY"] = f":{number}"
     skeleton = config.skeleton()
     mailbox, pose, fk = Mailbox(), Pose(skeleton), ForwardKinematics(skeleton)
     stop_feeding = threading.Event()
-    elbow = skeleton.dof_names[0]
-    for name in skeleton.dof_names:
-        if "elbow" in name:
-            elbow = name
-            break
+    elbow = next((n for n in skeleton.dof_names if "elbow" in n), skeleton.dof_names[0])
 
     def feed() -> None:  # the loop's part: a moving pose 250 times a second
         i = 0
@@ -125,11 +111,6 @@ def _window_fps(config: Any, frames: int) -> dict[str, float]:
     finally:
         stop_feeding.set()
         feeder.join(2)
-        if xvfb is not None:
-            os.environ.pop("DISPLAY", None)
-            xvfb.terminate()
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                xvfb.wait(5)
     if "fps" not in result:
         return {}
     return {

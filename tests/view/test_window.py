@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
 import threading
 import time
 from collections.abc import Iterator
@@ -20,31 +17,12 @@ pytestmark = [pytest.mark.gl, pytest.mark.slow]
 
 @pytest.fixture
 def xvfb_display() -> Iterator[str]:
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb)")
-    # -displayfd: Xvfb picks a free display number and writes it to us.
-    read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(write_fd,),
-    )  # fmt: skip
-    os.close(write_fd)
-    with os.fdopen(read_fd) as pipe:
-        number = pipe.readline().strip()
-    if proc.poll() is not None or not number:
-        pytest.skip("Xvfb failed to start")
-    display = f":{number}"
-    old = os.environ.get("DISPLAY")
-    os.environ["DISPLAY"] = display  # the spawned viewer inherits it
-    try:
+    from puppet.view.xvfb import private_display
+
+    with private_display("1024x768x24") as display:
+        if display is None:
+            pytest.skip("Xvfb is not installed (apt-get install xvfb) or failed to start")
         yield display
-    finally:
-        if old is None:
-            os.environ.pop("DISPLAY", None)
-        else:
-            os.environ["DISPLAY"] = old
-        proc.terminate()
-        proc.wait(5)
 
 
 def test_window_draws_frames_from_the_mailbox(xvfb_display: str, skeleton: Skeleton) -> None:
