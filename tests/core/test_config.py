@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from puppet.config import load
-from puppet.errors import ConfigError
+from tests.configs import error_of, write
 
 RIG = """
 [[rig.joints]]
@@ -30,18 +30,6 @@ driver = "signal"
 [devices.options]
 channels = [{ name = "a", kind = "sine" }]
 """
-
-
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "c.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
-def error_of(tmp_path: Path, text: str) -> str:
-    with pytest.raises(ConfigError) as info:
-        load(write(tmp_path, text))
-    return str(info.value)
 
 
 def test_demo_config_is_valid() -> None:

@@ -10,9 +10,9 @@ import pytest
 
 from puppet.config import load
 from puppet.deform.config import DeformSection
-from puppet.errors import ConfigError
 from puppet.pipeline import Pipeline
 from puppet.types import Sample
+from tests.configs import error_of, write
 
 BASE = """
 [[rig.joints]]
@@ -38,18 +38,6 @@ joint = "head"
 size = [0.3, 0.3, 0.3]
 preset = "squash"
 """
-
-
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "c.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
-def error_of(tmp_path: Path, text: str) -> str:
-    with pytest.raises(ConfigError) as info:
-        load(write(tmp_path, text))
-    return str(info.value)
 
 
 def test_a_lattice_loads_with_its_defaults(tmp_path: Path) -> None:
