@@ -6,6 +6,10 @@ Data flows one way: drivers → pump → loop → sinks. The core never imports
 
 from importlib.metadata import PackageNotFoundError, version
 
+from puppet import compiled
+
+compiled.guard()  # before any compiled module is imported: stale ones run from source
+
 try:
     __version__ = version("puppet")
 except PackageNotFoundError:  # running from a source tree without install

@@ -384,8 +384,8 @@ class DlsSolver:
                 dq = _dls_step(rows, e, z, lam2, locked, n)
                 biggest = max((abs(v) for v in dq), default=0.0)
                 if biggest > self.max_step:
-                    k = self.max_step / biggest
-                    dq = [v * k for v in dq]
+                    shrink = self.max_step / biggest
+                    dq = [v * shrink for v in dq]
                 hit = set()
                 for k, d in enumerate(dofs):
                     if k in locked:

@@ -161,7 +161,7 @@ class _Item:
 
 
 class _ChainItem(_Item):
-    goal: _Goal
+    main_goal: _Goal  # ``goal``, typed as never None (a compiled subclass may not narrow it)
     is_chain = True
 
     def __init__(self, spec: ChainSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
@@ -169,7 +169,7 @@ class _ChainItem(_Item):
         self.name = spec.name
         self.spec = spec
         self.kin = kin
-        self.goal = goals[spec.goal]
+        self.goal = self.main_goal = goals[spec.goal]
         self.extra = [goals[g] for g in spec.goals]
         self.pole_goal = goals[spec.pole_goal] if spec.pole_goal else None
         path = sk.chain(spec.root, spec.tip)
@@ -181,7 +181,7 @@ class _ChainItem(_Item):
         self.swivel_index = -1
         # End effectors whose own rotation no goal asks for keep their dofs: a
         # wrist bound directly (FK) still turns while IK places it.
-        goal_joints = {g.joint: g for g in [self.goal, *self.extra]}
+        goal_joints = {g.joint: g for g in [self.main_goal, *self.extra]}
         ends = {
             j for j, g in goal_joints.items()
             if not g.spec.orientation and not any(o != j and o in kin.subtree[j] for o in goal_joints)
@@ -202,7 +202,7 @@ class _ChainItem(_Item):
                 kin, path, tolerance=spec.tolerance, max_iterations=spec.iterations
             )
         else:
-            self.dls_goals = [self._dls_goal(self.goal)] + [self._dls_goal(g) for g in self.extra]
+            self.dls_goals = [self._dls_goal(g) for g in [self.main_goal, *self.extra]]
             self.solver = DlsSolver(
                 kin, sorted(joints), self.dls_goals,
                 objectives=Objectives(spec.rest_weight, spec.gravity_weight,
@@ -211,9 +211,8 @@ class _ChainItem(_Item):
                 fixed=ends,
             )  # fmt: skip
         # Orientation of the tip (two_bone, fabrik, ccd): set after the position solve.
-        self.tip_orient = (
-            Orient(kin, path[-1]) if spec.solver != "dls" and self.goal.spec.orientation else None
-        )
+        orient_tip = spec.solver != "dls" and self.main_goal.spec.orientation
+        self.tip_orient = Orient(kin, path[-1]) if orient_tip else None
         if self.tip_orient is not None:
             moved.append(path[-1])
         self.dofs = sorted({d.index for j in moved for d in kin.dofs[j]})
@@ -221,7 +220,7 @@ class _ChainItem(_Item):
         self.analytic = spec.solver == "two_bone"
 
     def inputs(self, values: Sequence[float], kin: RigKinematics) -> object:
-        goal, pole = self.goal, self.pole_goal
+        goal, pole = self.main_goal, self.pole_goal
         if pole is not None:
             pole.evaluate(values, goal.stamp)
         extra = self.extra
@@ -239,8 +238,8 @@ class _ChainItem(_Item):
         return DlsGoal(g.joint, weight=g.spec.weight, orientation_weight=g.spec.orientation_weight)
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
-        stamp = self.goal.stamp
-        goal = self.goal
+        goal = self.main_goal
+        stamp = goal.stamp
         s = self.solver
         if isinstance(s, TwoBoneChain):
             pole = None
@@ -268,11 +267,11 @@ class _ChainItem(_Item):
 
 
 class _LookAtItem(_Item):
-    goal: _Goal
+    main_goal: _Goal
 
     def __init__(self, spec: LookAtSpec, kin: RigKinematics, goals: dict[str, _Goal]) -> None:
         self.name = spec.name
-        self.goal = goals[spec.goal]
+        self.goal = self.main_goal = goals[spec.goal]
         j = kin.skeleton.index[spec.joint]
         self.top = j
         self.warm = None
@@ -280,7 +279,7 @@ class _LookAtItem(_Item):
         self.dofs = [d.index for d in kin.dofs[j] if d.rotation]
 
     def run(self, values: Sequence[float], deadline: float) -> tuple[bool, float, int]:
-        err = self.solver.solve(self.goal.position)
+        err = self.solver.solve(self.main_goal.position)
         return err <= 1e-3, err, 1
 
 

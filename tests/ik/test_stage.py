@@ -273,10 +273,12 @@ def test_stage_never_raises_and_keeps_the_pose(tmp_path: Path) -> None:
     assert np.all(np.isfinite(pose.q))
     stage.reset()
 
-    def boom(*args: object) -> None:
+    def boom(*args: object) -> tuple[float, ...]:
         raise RuntimeError("solver bug")
 
-    stage.items[0].run = boom  # type: ignore[method-assign]
+    # A bug in the middle of a solve (the reader of a chain's solved dofs: methods of
+    # the compiled classes cannot be replaced, this callable attribute can).
+    stage.items[0].read = boom
     pose.q[:] = before
     report = stage.solve(pose, 0.004)
     assert "solver bug" in report.failure
