@@ -23,6 +23,11 @@ Keys (``puppet bench ik --json``), all microseconds per solve unless noted:
   (no mapping, no FK). Target ≤ 300 µs at p50.
 * ``*_ikpy_speedup`` — ikpy time / ours (two-bone: against the rig version).
   Target ≥ 100.
+* ``ik_compiled`` — 1 when the tick's modules ran compiled (mypyc, see
+  ``puppet/compiled.py``), 0 when pure Python. When compiled,
+  ``rig_full_tick_pure_us_p50`` / ``rig_ik_stage_pure_us_p50`` are the same
+  ticks from source (a child process under ``PUPPET_PURE=1``, right after) and
+  ``rig_full_tick_compiled_speedup`` is pure / compiled.
 * ``ik_python_ref_us`` — the fixed pure-Python workload of ``core``'s
   ``python_ref_us``, timed in this run: the absolute figures above scale with
   it on a loaded or slow machine; the speed-ups do not. It is the lower of a
@@ -359,6 +364,33 @@ def bench_full_tick(n: int, n_ikpy: int) -> dict[str, float]:
     }
 
 
+def bench_full_tick_pure(n: int) -> dict[str, float]:
+    """:func:`bench_full_tick` in a child process running every compiled module from
+    its source (``PUPPET_PURE=1``); {} when this process runs them from source too."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from puppet import compiled, pipeline
+
+    if not compiled.is_compiled(pipeline):
+        return {}
+    code = (
+        f"import json; from benchmarks.ik import bench_full_tick as b; print(json.dumps(b({n}, 1)))"
+    )
+    env = {**os.environ, compiled.PURE_ENV: "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )  # fmt: skip
+    pure = json.loads(out.stdout.strip().splitlines()[-1])
+    return {
+        "rig_full_tick_pure_us_p50": pure["rig_full_tick_us_p50"],
+        "rig_ik_stage_pure_us_p50": pure["rig_ik_stage_us_p50"],
+    }
+
+
 def _python_ref_us() -> float:
     """``core``'s fixed pure-Python workload, µs per run (best of five)."""
     ref = timeit.repeat("sum(i * i for i in range(1000))", number=200, repeat=5)
@@ -373,7 +405,17 @@ def run(quick: bool = False) -> dict[str, float | int]:
     result.update(bench_two_bone(n, n_ikpy))
     result.update(bench_fabrik(n, n_ikpy))
     result.update(bench_dls(n // 4, n_ikpy))
-    result.update(bench_full_tick(300 if quick else 3000, 2 if quick else 5))
+    n_tick = 300 if quick else 3000
+    result.update(bench_full_tick(n_tick, 2 if quick else 5))
+    from puppet import compiled, pipeline
+
+    result["ik_compiled"] = int(compiled.is_compiled(pipeline))
+    pure = bench_full_tick_pure(n_tick)
+    if pure:
+        result.update(pure)
+        result["rig_full_tick_compiled_speedup"] = round(
+            pure["rig_full_tick_pure_us_p50"] / result["rig_full_tick_us_p50"], 2
+        )
     ref = min(ref_before, _python_ref_us())
     result["ik_python_ref_us"] = round(ref, 2)
     for key in ("ik_fabrik10_warm", "ik_two_bone_rig", "rig_full_tick"):
