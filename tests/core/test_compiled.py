@@ -17,7 +17,8 @@ from puppet import compiled, pipeline
 ROOT = Path(__file__).resolve().parents[2]
 
 # Steps the benchmark's full rig (4 two-bone limbs, FABRIK spine, look-at, 90 filtered
-# channels, FK of 40 joints) and prints the last pose and every tick's IK report.
+# channels, FK of 40 joints) with no time budget, and prints the last pose and every
+# tick's IK report.
 TICKS = """
 import json, math, sys
 from pathlib import Path
@@ -27,7 +28,9 @@ from puppet.channels import ChannelTable
 from puppet.config import from_dict
 from puppet.pipeline import Pipeline
 from puppet.types import Sample
-pipe = Pipeline(from_dict(full_rig_config(), Path("<test>")), ChannelTable())
+rig = full_rig_config()
+rig["ik"]["budget_us"] = 1e9  # unlimited: the slower run must not stop iterating earlier
+pipe = Pipeline(from_dict(rig, Path("<test>")), ChannelTable())
 errors, iterations = [], []
 for k in range(400):
     now = 1.0 + k * 0.001
