@@ -8,7 +8,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from puppet import compiled
 
-compiled.guard()  # before any compiled module is imported: stale ones run from source
+compiled.guard()  # before any compiled module loads: one stale extension → all run from source
 
 try:
     __version__ = version("puppet")
