@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import tempfile
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +14,11 @@ from hypothesis import strategies as st
 
 from puppet.config import load
 from puppet.config.schema import Where
-from puppet.errors import ConfigError
 from puppet.ik import build_ik, parse_ik_section, rot
 from puppet.pipeline import Pipeline
 from puppet.rig import ForwardKinematics, Pose
+from tests.configs import error_of as config_error_of
+from tests.configs import write
 
 RIG = """
 [[rig.joints]]
@@ -123,16 +123,8 @@ max_angle_deg = 45
 """
 
 
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "ik.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
 def error_of(tmp_path: Path, ik: str) -> str:
-    with pytest.raises(ConfigError) as info:
-        load(write(tmp_path, RIG + ik))
-    return str(info.value)
+    return config_error_of(tmp_path, RIG + ik)
 
 
 def test_section_loads_and_names_coordinates(tmp_path: Path) -> None:
@@ -164,7 +156,7 @@ def test_section_loads_and_names_coordinates(tmp_path: Path) -> None:
 )
 def test_section_errors_say_where(tmp_path: Path, change: tuple[str, str], expect: str) -> None:
     msg = error_of(tmp_path, IK.replace(*change, 1))
-    assert "ik.toml" in msg and expect in msg
+    assert "c.toml" in msg and expect in msg
 
 
 def test_two_bone_needs_ball_hinge_tip(tmp_path: Path) -> None:
