@@ -17,6 +17,11 @@ For N = 10 and 30 servos at 1 and 4 Mbaud:
   separates ``dxl_io_hz`` from the wire limit is the operating system waking
   two processes per cycle through a pty (tens to hundreds of µs on a shared
   VM), not the driver;
+* ``dxl_pty_rtt_us`` — the median round trip of one byte through a pty to a
+  child process that echoes it (both ends blocking, paced like a bus cycle),
+  and ``dxl_pty_bound_ratio_n10_4m`` — the ratio a driver and emulator that
+  cost nothing could reach through this pty: wire cycle / (wire cycle + that
+  round trip). The endpoint's own share of the gap, measured in this run;
 * ``dxl_cpu_us_per_cycle`` — the driver thread's CPU time per cycle, N = 10 at
   4 Mbaud (target ≤ 50 µs), and ``dxl_cpu_per_ref`` — the same over
   ``benchmarks.core.python_reference_us()`` measured in this run
@@ -121,6 +126,53 @@ def _io_floor(path: str, n: int, seconds: float) -> float:
         os.close(fd)
 
 
+_ECHO = """
+import os, select, sys
+fd = int(sys.argv[1])
+poller = select.poll()
+poller.register(fd, select.POLLIN)
+while poller.poll(2000):
+    try:
+        data = os.read(fd, 64)
+        os.write(fd, data)
+    except OSError:  # the parent closed its end
+        break
+"""
+
+
+def pty_rtt_us(rounds: int = 1500, pace_s: float = 300e-6) -> float:
+    """Median µs for one byte to a child process through a pty and back (both blocking)."""
+    import os
+    import pty
+    import select
+    import statistics
+    import subprocess
+    import tty
+
+    master, slave = pty.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    child = subprocess.Popen([sys.executable, "-c", _ECHO, str(master)], pass_fds=(master,))
+    os.close(master)  # the child holds it
+    try:
+        poller = select.poll()
+        poller.register(slave, select.POLLIN)
+        trips: list[float] = []
+        for k in range(rounds + 50):
+            t0 = time.perf_counter()
+            os.write(slave, b"x")
+            if not poller.poll(2000):
+                break
+            os.read(slave, 64)
+            if k >= 50:  # the first trips wait for the child to start
+                trips.append(time.perf_counter() - t0)
+            time.sleep(pace_s)
+        return statistics.median(trips) * 1e6 if trips else float("nan")
+    finally:
+        os.close(slave)
+        child.wait(5)
+
+
 def _sdk(path: str, n: int, baud: int, seconds: float) -> float:
     import dynamixel_sdk as sdk
     import dynamixel_sdk.port_handler as port_handler
@@ -173,6 +225,9 @@ def run(quick: bool = False) -> dict[str, float | int]:
             out["dxl_cpu_us_per_cycle"] = round(cpu, 1)
             out["dxl_python_ref_us"] = round(ref, 2)
             out["dxl_cpu_per_ref"] = round(cpu / ref, 3)
+            rtt = pty_rtt_us(500 if quick else 1500)
+            out["dxl_pty_rtt_us"] = round(rtt, 1)
+            out["dxl_pty_bound_ratio_n10_4m"] = round(1 / (1 + lim * rtt * 1e-6), 3)
     for n, baud, tag in cases:
         if n != 10:
             continue

@@ -228,8 +228,14 @@ def _run_viewer(
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from puppet import machine
+
     names = args.names or registry.names("bench")
-    result: dict[str, Any] = {}
+    # the machine beside the figures: on a VM, rates and latencies follow the host
+    result: dict[str, Any] = {"machine_cpus": machine.cpus()}
+    idle = machine.cpuidle_driver()
+    if idle:
+        result["machine_cpuidle_driver"] = idle
     for name in names:
         try:
             run = registry.load("bench", name)
@@ -238,7 +244,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 raise
             log.info("bench %s unavailable: %s", name, exc)
             continue
+        meter = machine.StealMeter().start()
         result.update(run(quick=args.quick))
+        meter.stop()
+        if meter.known:
+            result[f"machine_steal_s_{name}"] = round(meter.steal_s, 2)
+            result[f"machine_steal_frac_{name}"] = round(meter.fraction, 3)
     if args.json:
         print(json.dumps(result))
     else:

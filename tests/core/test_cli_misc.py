@@ -36,6 +36,10 @@ def test_bench_core_prints_one_json_object() -> None:
     ):
         assert isinstance(data[key], int | float) and data[key] >= 0, key
     assert data["tick_us_p99_40j_90ch"] >= data["tick_us_p50_40j_90ch"]
+    assert data["machine_cpus"] >= 1  # the machine the figures came from
+    if sys.platform.startswith("linux"):
+        assert data["machine_steal_s_core"] >= 0.0
+        assert 0.0 <= data["machine_steal_frac_core"] <= 1.0
 
 
 def test_bench_unknown_name_is_an_error() -> None:

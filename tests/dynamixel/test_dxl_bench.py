@@ -26,6 +26,8 @@ def test_quick_run_reports_every_key() -> None:
         "dxl_cpu_us_per_cycle_inproc",
         "dxl_io_hz_n10_4m",
         "dxl_ratio_io_n10_4m",
+        "dxl_pty_rtt_us",
+        "dxl_pty_bound_ratio_n10_4m",
     ):
         assert out[key] > 0, key
     assert out["dxl_ratio_io_n10_4m"] == pytest.approx(
@@ -35,3 +37,10 @@ def test_quick_run_reports_every_key() -> None:
         out["dxl_read_hz_n10_4m"] / out["dxl_limit_hz_n10_4m"], rel=0.01
     )
     assert out["dxl_ratio_n10_4m"] < 1.05  # nothing reads faster than the wire
+    bound = 1 / (1 + out["dxl_limit_hz_n10_4m"] * out["dxl_pty_rtt_us"] * 1e-6)
+    assert out["dxl_pty_bound_ratio_n10_4m"] == pytest.approx(bound, abs=2e-3)
+
+
+def test_pty_round_trip_is_measured_through_a_child() -> None:
+    rtt = bench.pty_rtt_us(rounds=50, pace_s=0.0)
+    assert 0 < rtt < 100_000  # a real round trip: microseconds, not a stub's zero
