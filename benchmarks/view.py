@@ -19,6 +19,12 @@ Keys (``puppet bench view --json``):
   ``loop_lateness_ratio_pair_min`` / ``_median`` / ``_max`` are the lowest,
   median and highest ratio of a pair of neighbouring windows: the spread on
   this machine, and the figure least moved by one bad window.
+  ``loop_lateness_view_cpu_share`` — the viewer process's CPU (all its
+  threads) in those windows, as a share of one core: what it put on the
+  machine beside the loop (a software rasteriser draws on the CPU).
+* ``view_cpu_ms_per_frame_720p`` — CPU per frame of the 720p run, every thread
+  of the process (the rasteriser's included); ``view_renderer`` — the GL
+  renderer that drew it (``llvmpipe`` is Mesa's software rasteriser).
 """
 
 from __future__ import annotations
@@ -52,18 +58,25 @@ def _fps(config: Any, frames: int) -> dict[str, float]:
     )
     mailbox = Mailbox()
     times = []
+    cpu0 = 0.0
     for k in range(frames + 3):
+        if k == 3:
+            cpu0 = time.process_time()  # all threads: the software rasteriser's too
         t0 = time.perf_counter()
         viewer.draw(mailbox, SIZE, fbo)
         gl.finish()
         if k >= 3:  # the first frames compile shaders and fill caches
             times.append(time.perf_counter() - t0)
+    cpu_ms = (time.process_time() - cpu0) / max(frames, 1) * 1e3
     summary = frame_summary(times)
     tris = viewer.renderer.mesh.n_triangles if viewer.renderer.mesh else 0
+    renderer = str(gl.info.get("GL_RENDERER", ""))
     gl.release()
     return {
         "view_fps_720p": round(summary["fps_capable"], 1),
         "view_triangles": tris,
+        "view_cpu_ms_per_frame_720p": round(cpu_ms, 2),
+        "view_renderer": renderer,
         "render_ms_p50": round(summary["render_ms_p50"], 2),
         "render_ms_p99": round(summary["render_ms_p99"], 2),
     }
@@ -133,7 +146,9 @@ def _window_p99(daemon: Any, seconds: float) -> float:
     return float(np.percentile(values, 99) * 1e6) if len(values) else float("nan")
 
 
-def _lateness_pairs(config: Any, seconds: float, pairs: int) -> tuple[list[float], list[float]]:
+def _lateness_pairs(
+    config: Any, seconds: float, pairs: int
+) -> tuple[list[float], list[float], list[float]]:
     """One daemon; windows of the same length alternately without and with the viewer.
 
     The viewer's window starts once the child has drawn its first frame (its
@@ -148,6 +163,7 @@ def _lateness_pairs(config: Any, seconds: float, pairs: int) -> tuple[list[float
     daemon.start()
     without: list[float] = []
     with_view: list[float] = []
+    cpu: list[float] = []  # the viewer's share of one core, each window with it
     try:
         time.sleep(SETTLE_S)  # mocks settle
         for k in range(pairs):
@@ -166,10 +182,12 @@ def _lateness_pairs(config: Any, seconds: float, pairs: int) -> tuple[list[float
                 with_view.append(_window_p99(daemon, seconds))
                 stop.set()
                 thread.join(10)
+                if "cpu_share" in viewer.result:
+                    cpu.append(viewer.result["cpu_share"])
                 time.sleep(SETTLE_S)
     finally:
         daemon.stop()
-    return without, with_view
+    return without, with_view, cpu
 
 
 SETTLE_S = 0.5
@@ -183,7 +201,9 @@ def run(quick: bool = False) -> dict[str, float | int]:
     out.update(_fps(config, 10 if quick else 60))
     out.update(_window_fps(config, 30 if quick else 300))
     seconds, pairs = (1.5, 1) if quick else (2.0, 6)
-    without, with_view = _lateness_pairs(config, seconds, pairs)
+    without, with_view, cpu = _lateness_pairs(config, seconds, pairs)
+    if cpu:
+        out["loop_lateness_view_cpu_share"] = round(float(np.median(cpu)), 3)
     a, b = float(np.median(without)), float(np.median(with_view))
     ratios = [w / o for o, w in zip(without, with_view, strict=True) if o > 0]
     out["loop_lateness_us_p99_without_view"] = round(a, 1)

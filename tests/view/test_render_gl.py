@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -173,3 +174,20 @@ def test_puppet_render_of_a_take_shows_its_pose(tmp_path: Path, skeleton: Skelet
         images.append(np.asarray(Image.open(out)).astype(float))
     changed = np.abs(images[0] - images[1]).sum(axis=-1) > 30
     assert 0.001 < changed.mean() < 0.2  # the arm moved, the rest did not
+
+
+def test_the_offscreen_viewer_process_reports_its_cpu_per_frame(skeleton: Skeleton) -> None:
+    """The child draws a mailbox offscreen and says what its frames cost (benchmarks use it)."""
+    from puppet.sink import Mailbox, SinkContext
+    from puppet.view.proc import ViewerProcess
+
+    ctx = SinkContext(skeleton, lambda: [], [], None, lambda cb: None)
+    viewer = ViewerProcess(Mailbox(), ctx, mode="offscreen", size=(W, H), max_frames=12)
+    result = viewer.run(threading.Event())
+    if not result.get("frames"):
+        pytest.skip(f"the viewer child drew nothing (no EGL?): {result}")
+    assert result["frames"] == 12
+    # every frame rasterises 320×240 pixels on some CPU: software GL costs CPU time, a GPU
+    # at least the driver's; a stub would report nothing or zero
+    assert 0.0 < result["cpu_ms_per_frame"] < 1000.0
+    assert 0.0 < result["cpu_share"] < 64.0  # of one core, over the frames' wall time
