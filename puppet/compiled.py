@@ -28,9 +28,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 
-# The modules a tick runs through. None of their classes is subclassed elsewhere: a
-# compiled class cannot be subclassed from Python, nor a method replaced on an instance
-# (so ``puppet.channels``, whose table the take re-solver extends, stays Python).
+# The modules a tick runs through, and the Dynamixel reply check. None of their classes
+# is subclassed elsewhere: a compiled class cannot be subclassed from Python, nor a
+# method replaced on an instance (so ``puppet.channels``, whose table the take
+# re-solver extends, stays Python).
 MODULES = (
     "puppet.pipeline",
     "puppet.mapping.bindings",
@@ -44,6 +45,7 @@ MODULES = (
     "puppet.ik.dls",
     "puppet.ik.constraints",
     "puppet.ik.stage",
+    "drivers.dynamixel.checksum",  # a Fast Sync Read reply's CRCs, every read cycle
 )
 
 PURE_ENV = "PUPPET_PURE"  # "1": run every module in MODULES from its source

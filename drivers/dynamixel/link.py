@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from drivers.dynamixel import checksum
 from drivers.dynamixel import protocol as p
 from puppet.errors import DriverError
 
@@ -216,6 +217,8 @@ class FastSyncReply:
             p.HEADER + struct.pack("<BH", p.BROADCAST_ID, self.size - 7) + bytes((p.STATUS,))
         )
         self.error_bits = 0  # the error bytes of the last parse, OR-ed
+        self._id_bytes = bytes(ids)  # IDs and block lengths < 256: a byte each
+        self._len_bytes = bytes(lengths) if max(lengths, default=0) < 256 else b""
         self._crc_head = p.crc16(self.head)
         # every boundary on an even offset: CRC two bytes a step
         self._words = all(n % 2 == 0 for n in lengths)
@@ -235,10 +238,25 @@ class FastSyncReply:
     def clean(self, buf: bytes) -> bool:
         """True when ``buf`` is the whole reply, every CRC and ID right, no error bits.
 
-        The common case in one pass and no lists: a segment's first word is
-        ``ERR << 8 | ID``, so comparing it with the ID checks both. Anything else
-        goes through :meth:`parse`, which says what is wrong and what is usable.
+        The common case, checked in one call of the compiled ``checksum`` where
+        the install built it. Anything else goes through :meth:`parse`, which
+        says what is wrong and what is usable.
         """
+        if p.NATIVE_CRC and self._len_bytes:
+            if len(buf) != self.size or buf[:8] != self.head:
+                return False
+            if type(buf) is not bytes:
+                buf = bytes(buf)
+            ok = checksum.fast_sync_clean(buf, self._crc_head, self._id_bytes, self._len_bytes)
+            if ok:
+                self.error_bits = 0
+            return ok
+        return self.clean_table(buf)
+
+    def clean_table(self, buf: bytes) -> bool:
+        """:meth:`clean` in interpreted Python, in one pass and no lists: a segment's
+        first word is ``ERR << 8 | ID``, so comparing it with the ID checks both, and
+        the CRCs go two bytes a step through ``protocol``'s 64K table."""
         full = self._full
         if full is None or len(buf) != self.size:
             return False

@@ -16,6 +16,13 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from drivers.dynamixel import checksum
+from puppet import compiled  # imported first: its guard decides which build loads
+
+# The compiled byte loop where the install built it; else the interpreted table
+# (faster than that loop run as Python).
+NATIVE_CRC = compiled.is_compiled(checksum)
+
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFC
@@ -95,6 +102,13 @@ def _table16() -> list[int]:
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16/BUYPASS of ``data``, continuing from ``crc``."""
+    if NATIVE_CRC:
+        return checksum.crc16(data if type(data) is bytes else bytes(data), crc)
+    return crc16_table(data, crc)
+
+
+def crc16_table(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
+    """:func:`crc16` in interpreted Python: two bytes a step through a 64K table."""
     t16 = _T16 or _table16()
     n = len(data)
     even = n & ~1

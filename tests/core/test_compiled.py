@@ -64,6 +64,13 @@ def test_compiled_ticks_equal_the_source() -> None:
         np.testing.assert_allclose(ours[key], source[key], rtol=0, atol=1e-12)
 
 
+@pytest.mark.skipif(not compiled.is_compiled(pipeline), reason="installed without compiled modules")
+def test_the_dynamixel_reply_check_is_native_where_the_rest_is() -> None:
+    from drivers.dynamixel import checksum, protocol
+
+    assert compiled.is_compiled(checksum) and protocol.NATIVE_CRC
+
+
 def _touch(path: Path, mtime: float) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("")

@@ -129,3 +129,58 @@ def test_fast_bulk_reply_with_mixed_lengths() -> None:
     spoiled = bytearray(buf)
     spoiled[good[1][2]] ^= 0x01  # servo 2's data: its CRC and every later one fail
     assert [i for i, _, _ in reply.parse(bytes(spoiled))[0]] == [1]
+
+
+@given(st.binary(max_size=300), st.integers(0, 0xFFFF))
+def test_the_native_crc_matches_the_table_and_the_textbook(data: bytes, start: int) -> None:
+    from drivers.dynamixel import checksum
+
+    ref = p.crc16_bytewise(data, start)
+    assert checksum.crc16(data, start) == p.crc16_table(data, start) == ref
+    k = len(data) // 2
+    assert checksum.crc16_span(data, k, len(data), checksum.crc16_span(data, 0, k, start)) == ref
+
+
+@given(ids_values, st.data())
+def test_the_native_reply_check_agrees_with_the_interpreted_one(iv, data) -> None:
+    """``checksum.fast_sync_clean`` (compiled where built) and ``clean_table`` agree on any damage."""
+    from drivers.dynamixel import checksum
+
+    ids, values = iv
+    buf = bytearray(_reply(ids, values))
+    how = data.draw(st.sampled_from(["none", "flip", "error_bit", "wrong_id"]))
+    k = data.draw(st.integers(8, len(buf) - 1))
+    if how == "flip":
+        buf[k] ^= data.draw(st.integers(1, 255))
+    elif how in ("error_bit", "wrong_id"):  # CRCs recomputed: valid packets, not clean
+        seg = data.draw(st.integers(0, len(ids) - 1))
+        buf = bytearray(buf[:8])
+        for n, (i, v) in enumerate(zip(ids, values)):
+            err, dxl_id = (0x80, i) if how == "error_bit" else (0, i % 12 + 1)
+            buf += bytes((err if n == seg else 0, dxl_id if n == seg else i)) + struct.pack("<i", v)
+            buf += struct.pack("<H", p.crc16(buf))
+    reply = FastSyncReply(tuple(ids), 4)
+    native = checksum.fast_sync_clean(
+        bytes(buf), reply._crc_head, bytes(ids), bytes([4] * len(ids))
+    )
+    assert native == reply.clean_table(bytes(buf)) == reply.clean(bytes(buf))
+    assert native == (how == "none")
+
+
+def test_the_native_reply_check_takes_odd_block_lengths() -> None:
+    """Mixed and odd lengths (a Fast Bulk Read): the table path declines, the native one checks."""
+    from drivers.dynamixel import checksum
+
+    lengths = (4, 1, 3)
+    out = bytearray(p.HEADER + struct.pack("<BH", 0xFE, 8 + sum(n + 4 for n in lengths) - 7))
+    out += b"\x55"
+    for i, n in zip((1, 2, 3), lengths):
+        out += bytes((0, i)) + bytes(range(10, 10 + n))
+        out += struct.pack("<H", p.crc16(out))
+    reply = FastSyncReply((1, 2, 3), lengths)
+    good, bad = reply.parse(bytes(out))
+    assert bad is None and len(good) == 3
+    head = reply._crc_head
+    assert checksum.fast_sync_clean(bytes(out), head, b"\x01\x02\x03", bytes(lengths))
+    spoiled = bytes(out[:-3]) + bytes((out[-3] ^ 1,)) + bytes(out[-2:])
+    assert not checksum.fast_sync_clean(spoiled, head, b"\x01\x02\x03", bytes(lengths))
