@@ -196,6 +196,10 @@ class DynamixelDriver(DriverBase):
         self._fast_states: list[ServoState] = []
         # position only: (channel, zero, scale) per servo, in reply order
         self._fast_positions: list[tuple[str, float, float]] | None = None
+        # Clean replies not yet counted into each servo's ``reads``, and whether any
+        # servo has misses to clear: the clean path then touches no servo at all.
+        self._pending_reads = 0
+        self._any_misses = False
         self._dirty = False
 
     # -- channels ------------------------------------------------------------------
@@ -329,8 +333,16 @@ class DynamixelDriver(DriverBase):
                 return
         log.warning("%s: servo %d: write to address %d failed", self.name, dxl_id, address)
 
+    def _settle_reads(self) -> None:
+        """Count the clean replies of the present group into its servos' ``reads``."""
+        if self._pending_reads:
+            for st in self._fast_states:
+                st.reads += self._pending_reads
+            self._pending_reads = 0
+
     def _rebuild(self) -> None:
         """New request packet for the servos that are not stale."""
+        self._settle_reads()  # the group is about to change
         group = tuple(i for i, s in self.servos.items() if not s.stale)
         self._group = group
         self._fast = None
@@ -560,10 +572,11 @@ class DynamixelDriver(DriverBase):
         """Every servo of a clean Fast Sync/Bulk Read reply: one unpack for all of them."""
         raw = self._fast_unpack(buf)
         if self._fast_positions is not None:  # position only: one value per servo
-            for st in self._fast_states:
-                st.reads += 1
-                if st.misses:
+            self._pending_reads += 1
+            if self._any_misses:
+                for st in self._fast_states:
                     st.misses = 0
+                self._any_misses = False
             out += [
                 _tuple_new(Sample, (channel, (value - zero) * scale, None, now))
                 for (channel, zero, scale), value in zip(self._fast_positions, raw)
@@ -595,6 +608,7 @@ class DynamixelDriver(DriverBase):
     def _miss(self, st: ServoState) -> None:
         st.errors += 1
         st.misses += 1
+        self._any_misses = True
         if not st.stale and st.misses >= self.options.misses_to_stale:
             st.stale = True
             st.next_probe = self.clock.now() + self.options.retry_s
@@ -675,6 +689,7 @@ class DynamixelDriver(DriverBase):
 
     def servo_status(self) -> dict[int, dict[str, Any]]:
         """Per-servo counters and state (for tests and ``puppet devices``)."""
+        self._settle_reads()
         return {
             i: {
                 "reads": s.reads,

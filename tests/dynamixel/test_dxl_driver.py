@@ -127,6 +127,33 @@ def test_silent_servo_goes_stale_the_rest_keep_reading(silent: int) -> None:
             drv.close()
 
 
+@pytest.mark.parametrize("method", ["fast_sync", "sync"])
+def test_each_servos_read_count_is_the_samples_it_gave(method: str) -> None:
+    """``servo_status()["reads"]`` counts every good read, through a silent spell and back
+    (the clean Fast Sync Read path counts them in bulk)."""
+    with bus(ids="1-3") as mock:
+        drv = driver(mock, method=method, retry_s=0.1)
+        drv.open()
+        try:
+            got = read_until(drv, lambda g: count(g, "waldo/2/position") >= 20)
+            mock.inject("silent", 2, count=None)
+            read_until(drv, lambda g: drv.servo_status()[2]["stale"], out=got)
+            read_until(drv, lambda g: count(g, "waldo/1/position") >= 60, out=got)
+            mock.clear(2)
+            read_until(
+                drv,
+                lambda g: count(g, "waldo/2/position") >= 40 and not drv.servo_status()[2]["stale"],
+                out=got,
+            )
+            status = drv.servo_status()
+            assert {i: status[i]["reads"] for i in (1, 2, 3)} == {
+                i: count(got, f"waldo/{i}/position") for i in (1, 2, 3)
+            }
+            assert status[2]["errors"] >= 3 and status[1]["errors"] == 0
+        finally:
+            drv.close()
+
+
 def test_hardware_alert_puts_servo_in_fault() -> None:
     def faulted() -> bool:
         health = drv.health()
