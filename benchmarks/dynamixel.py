@@ -22,6 +22,10 @@ For N = 10 and 30 servos at 1 and 4 Mbaud:
   and ``dxl_pty_bound_ratio_n10_4m`` — the ratio a driver and emulator that
   cost nothing could reach through this pty: wire cycle / (wire cycle + that
   round trip). The endpoint's own share of the gap, measured in this run;
+* ``dxl_cpu_us_per_cycle_interpreted``, ``dxl_read_hz_n10_4m_interpreted`` —
+  N = 10 at 4 Mbaud again, same emulator, with the reply check interpreted
+  instead of compiled (``drivers/dynamixel/checksum.py``); absent where the
+  install did not compile it;
 * ``dxl_cpu_us_per_cycle`` — the driver thread's CPU time per cycle, N = 10 at
   4 Mbaud (target ≤ 50 µs), and ``dxl_cpu_per_ref`` — the same over
   ``benchmarks.core.python_reference_us()`` measured in this run
@@ -69,7 +73,18 @@ def _emulator(n: int, baud: int, process: bool = True) -> Any:
     return mock
 
 
-def _ours(path: str, n: int, baud: int, seconds: float) -> tuple[float, float]:
+def _ours(path: str, n: int, baud: int, seconds: float, native: bool = True) -> tuple[float, float]:
+    """(full cycles/s, CPU µs per cycle); ``native=False``: the reply check interpreted."""
+
+    was = p.NATIVE_CRC
+    p.NATIVE_CRC = was and native
+    try:
+        return _read_loop(path, n, baud, seconds)
+    finally:
+        p.NATIVE_CRC = was
+
+
+def _read_loop(path: str, n: int, baud: int, seconds: float) -> tuple[float, float]:
     from drivers.dynamixel.driver import DynamixelDriver, DynamixelOptions
     from puppet.clock import MONOTONIC
 
@@ -211,6 +226,10 @@ def run(quick: bool = False) -> dict[str, float | int]:
             hz, cpu = _ours(str(emu.link), n, baud, seconds)
             sdk_hz = _sdk(str(emu.link), n, baud, seconds)
             io_hz = _io_floor(str(emu.link), n, seconds)
+            if (n, tag) == (10, "4m") and p.NATIVE_CRC:
+                interp_hz, interp_cpu = _ours(str(emu.link), n, baud, seconds, native=False)
+                out["dxl_read_hz_n10_4m_interpreted"] = round(interp_hz, 1)
+                out["dxl_cpu_us_per_cycle_interpreted"] = round(interp_cpu, 1)
         finally:
             emu.stop()
         lim = limit_hz(n, baud)
