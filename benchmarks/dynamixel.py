@@ -18,10 +18,15 @@ For N = 10 and 30 servos at 1 and 4 Mbaud:
   two processes per cycle through a pty (tens to hundreds of µs on a shared
   VM), not the driver;
 * ``dxl_pty_rtt_us`` — the median round trip of one byte through a pty to a
-  child process that echoes it (both ends blocking, paced like a bus cycle),
-  and ``dxl_pty_bound_ratio_n10_4m`` — the ratio a driver and emulator that
-  cost nothing could reach through this pty: wire cycle / (wire cycle + that
-  round trip). The endpoint's own share of the gap, measured in this run;
+  child process that echoes it, both ends blocking (paced like a bus cycle);
+  ``dxl_pty_rtt_spin_us`` — the same with both ends spinning instead (no
+  wake-ups: the pty's own delivery, the least an exchange through it costs);
+  ``dxl_pty_bound_ratio_n10_4m`` — wire cycle / (wire cycle + that spinning
+  round trip): the most a driver and emulator that cost nothing could reach
+  through this pty, measured in this run, and
+  ``dxl_pty_bound_ratio_blocking_n10_4m`` the same with the blocking round
+  trip: the most for a driver that sleeps while it waits (one that spins
+  spends the whole cycle on a CPU, against the 50 µs target);
 * ``dxl_cpu_us_per_cycle_interpreted``, ``dxl_read_hz_n10_4m_interpreted`` —
   N = 10 at 4 Mbaud again, same emulator, with the reply check interpreted
   instead of compiled (``drivers/dynamixel/checksum.py``); absent where the
@@ -142,21 +147,34 @@ def _io_floor(path: str, n: int, seconds: float) -> float:
 
 
 _ECHO = """
-import os, select, sys
-fd = int(sys.argv[1])
+import os, select, sys, time
+fd, spin = int(sys.argv[1]), sys.argv[2] == "spin"
+os.set_blocking(fd, not spin)
 poller = select.poll()
 poller.register(fd, select.POLLIN)
-while poller.poll(2000):
+quiet_until = time.monotonic() + 5
+while time.monotonic() < quiet_until:
+    if not spin and not poller.poll(2000):
+        break
     try:
         data = os.read(fd, 64)
-        os.write(fd, data)
+    except BlockingIOError:
+        continue
     except OSError:  # the parent closed its end
         break
+    os.write(fd, data)
+    quiet_until = time.monotonic() + 2
 """
 
 
-def pty_rtt_us(rounds: int = 1500, pace_s: float = 300e-6) -> float:
-    """Median µs for one byte to a child process through a pty and back (both blocking)."""
+def pty_rtt_us(rounds: int = 1500, pace_s: float = 300e-6, spin: bool = False) -> float:
+    """Median µs for one byte to a child process through a pty and back.
+
+    Both ends block in ``poll`` (as a driver waiting on a reply does), or with
+    ``spin`` both read without ever blocking: then no wake-up is paid, only the
+    pty's own delivery, the least any exchange through it can cost.
+    """
+    import contextlib
     import os
     import pty
     import select
@@ -167,8 +185,10 @@ def pty_rtt_us(rounds: int = 1500, pace_s: float = 300e-6) -> float:
     master, slave = pty.openpty()
     tty.setraw(master)
     tty.setraw(slave)
-    child = subprocess.Popen([sys.executable, "-c", _ECHO, str(master)], pass_fds=(master,))
+    mode = "spin" if spin else "block"
+    child = subprocess.Popen([sys.executable, "-c", _ECHO, str(master), mode], pass_fds=(master,))
     os.close(master)  # the child holds it
+    os.set_blocking(slave, not spin)
     try:
         poller = select.poll()
         poller.register(slave, select.POLLIN)
@@ -176,16 +196,23 @@ def pty_rtt_us(rounds: int = 1500, pace_s: float = 300e-6) -> float:
         for k in range(rounds + 50):
             t0 = time.perf_counter()
             os.write(slave, b"x")
-            if not poller.poll(2000):
+            got = b""
+            deadline = t0 + 2.0
+            while not got and time.perf_counter() < deadline:
+                if not spin and not poller.poll(2000):
+                    break
+                with contextlib.suppress(BlockingIOError):
+                    got = os.read(slave, 64)
+            if not got:
                 break
-            os.read(slave, 64)
             if k >= 50:  # the first trips wait for the child to start
                 trips.append(time.perf_counter() - t0)
-            time.sleep(pace_s)
+            if not spin:
+                time.sleep(pace_s)
         return statistics.median(trips) * 1e6 if trips else float("nan")
     finally:
         os.close(slave)
-        child.wait(5)
+        child.wait(10)
 
 
 def _sdk(path: str, n: int, baud: int, seconds: float) -> float:
@@ -224,12 +251,12 @@ def run(quick: bool = False) -> dict[str, float | int]:
         emu = _emulator(n, baud)
         try:
             hz, cpu = _ours(str(emu.link), n, baud, seconds)
-            sdk_hz = _sdk(str(emu.link), n, baud, seconds)
-            io_hz = _io_floor(str(emu.link), n, seconds)
-            if (n, tag) == (10, "4m") and p.NATIVE_CRC:
+            if (n, tag) == (10, "4m") and p.NATIVE_CRC:  # right after: the load drifts
                 interp_hz, interp_cpu = _ours(str(emu.link), n, baud, seconds, native=False)
                 out["dxl_read_hz_n10_4m_interpreted"] = round(interp_hz, 1)
                 out["dxl_cpu_us_per_cycle_interpreted"] = round(interp_cpu, 1)
+            sdk_hz = _sdk(str(emu.link), n, baud, seconds)
+            io_hz = _io_floor(str(emu.link), n, seconds)
         finally:
             emu.stop()
         lim = limit_hz(n, baud)
@@ -244,9 +271,12 @@ def run(quick: bool = False) -> dict[str, float | int]:
             out["dxl_cpu_us_per_cycle"] = round(cpu, 1)
             out["dxl_python_ref_us"] = round(ref, 2)
             out["dxl_cpu_per_ref"] = round(cpu / ref, 3)
-            rtt = pty_rtt_us(500 if quick else 1500)
-            out["dxl_pty_rtt_us"] = round(rtt, 1)
-            out["dxl_pty_bound_ratio_n10_4m"] = round(1 / (1 + lim * rtt * 1e-6), 3)
+            blocking = pty_rtt_us(500 if quick else 1500)
+            floor = pty_rtt_us(2000 if quick else 5000, spin=True)
+            out["dxl_pty_rtt_us"] = round(blocking, 1)
+            out["dxl_pty_rtt_spin_us"] = round(floor, 1)
+            out["dxl_pty_bound_ratio_n10_4m"] = round(1 / (1 + lim * floor * 1e-6), 3)
+            out["dxl_pty_bound_ratio_blocking_n10_4m"] = round(1 / (1 + lim * blocking * 1e-6), 3)
     for n, baud, tag in cases:
         if n != 10:
             continue

@@ -34,6 +34,7 @@ def test_quick_run_reports_every_key() -> None:
         "dxl_io_hz_n10_4m",
         "dxl_ratio_io_n10_4m",
         "dxl_pty_rtt_us",
+        "dxl_pty_rtt_spin_us",
         "dxl_pty_bound_ratio_n10_4m",
     ):
         assert out[key] > 0, key
@@ -50,10 +51,11 @@ def test_quick_run_reports_every_key() -> None:
         assert out["dxl_cpu_us_per_cycle_interpreted"] > 0
         assert out["dxl_read_hz_n10_4m_interpreted"] > 0
     assert compiled_check() == protocol.NATIVE_CRC  # the bench put the switch back
-    bound = 1 / (1 + out["dxl_limit_hz_n10_4m"] * out["dxl_pty_rtt_us"] * 1e-6)
+    bound = 1 / (1 + out["dxl_limit_hz_n10_4m"] * out["dxl_pty_rtt_spin_us"] * 1e-6)
     assert out["dxl_pty_bound_ratio_n10_4m"] == pytest.approx(bound, abs=2e-3)
 
 
 def test_pty_round_trip_is_measured_through_a_child() -> None:
-    rtt = bench.pty_rtt_us(rounds=50, pace_s=0.0)
-    assert 0 < rtt < 100_000  # a real round trip: microseconds, not a stub's zero
+    for spin in (False, True):
+        rtt = bench.pty_rtt_us(rounds=50, pace_s=0.0, spin=spin)
+        assert 0 < rtt < 100_000  # a real round trip: microseconds, not a stub's zero
