@@ -688,11 +688,11 @@ class DynamixelDriver(DriverBase):
         return None
 
     def servo_status(self) -> dict[int, dict[str, Any]]:
-        """Per-servo counters and state (for tests and ``puppet devices``)."""
-        self._settle_reads()
+        """Per-servo counters and state (for tests and ``puppet devices``); reads only."""
+        pending, counted = self._pending_reads, {st.id for st in self._fast_states}
         return {
             i: {
-                "reads": s.reads,
+                "reads": s.reads + (pending if i in counted else 0),
                 "errors": s.errors,
                 "stale": s.stale,
                 "fault": s.fault,

@@ -32,10 +32,16 @@ def test_packet_parse_round_trip(dxl_id: int, inst: int, params: bytes) -> None:
     assert pkt is not None and (pkt.id, pkt.instruction, pkt.params) == (dxl_id, inst, params)
 
 
-def _reply(ids: list[int], values: list[int]) -> bytes:
+def _reply(
+    ids: list[int],
+    values: list[int],
+    errors: dict[int, int] | None = None,
+    as_ids: dict[int, int] | None = None,
+) -> bytes:
+    """A valid Fast Sync Read reply; ``errors`` / ``as_ids``: segment → error byte / ID sent."""
     out = bytearray(p.HEADER + struct.pack("<BH", 0xFE, 8 + 8 * len(ids) - 7) + b"\x55")
-    for i, v in zip(ids, values):
-        out += bytes((0, i)) + struct.pack("<i", v)
+    for n, (i, v) in enumerate(zip(ids, values)):
+        out += bytes(((errors or {}).get(n, 0), (as_ids or {}).get(n, i))) + struct.pack("<i", v)
         out += struct.pack("<H", p.crc16(out))
     return bytes(out)
 
@@ -87,10 +93,7 @@ def test_fast_reply_clean_agrees_with_parse(iv, data) -> None:
         del buf[k:]
     elif how == "error_bit":  # a servo's error byte set, CRCs recomputed: valid but not clean
         seg = data.draw(st.integers(0, len(ids) - 1))
-        buf = bytearray(buf[:8])
-        for n, (i, v) in enumerate(zip(ids, values)):
-            buf += bytes((0x80 if n == seg else 0, i)) + struct.pack("<i", v)
-            buf += struct.pack("<H", p.crc16(buf))
+        buf = bytearray(_reply(ids, values, errors={seg: 0x80}))
     reply = FastSyncReply(tuple(ids), 4)
     clean = reply.clean(bytes(buf))
     good, bad = FastSyncReply(tuple(ids), 4).parse(bytes(buf))
@@ -152,13 +155,12 @@ def test_the_native_reply_check_agrees_with_the_interpreted_one(iv, data) -> Non
     k = data.draw(st.integers(8, len(buf) - 1))
     if how == "flip":
         buf[k] ^= data.draw(st.integers(1, 255))
-    elif how in ("error_bit", "wrong_id"):  # CRCs recomputed: valid packets, not clean
+    elif how == "error_bit":  # CRCs recomputed: valid packets, not clean
         seg = data.draw(st.integers(0, len(ids) - 1))
-        buf = bytearray(buf[:8])
-        for n, (i, v) in enumerate(zip(ids, values)):
-            err, dxl_id = (0x80, i) if how == "error_bit" else (0, i % 12 + 1)
-            buf += bytes((err if n == seg else 0, dxl_id if n == seg else i)) + struct.pack("<i", v)
-            buf += struct.pack("<H", p.crc16(buf))
+        buf = bytearray(_reply(ids, values, errors={seg: 0x80}))
+    elif how == "wrong_id":
+        seg = data.draw(st.integers(0, len(ids) - 1))
+        buf = bytearray(_reply(ids, values, as_ids={seg: ids[seg] % 12 + 1}))
     reply = FastSyncReply(tuple(ids), 4)
     native = checksum.fast_sync_clean(
         bytes(buf), reply._crc_head, bytes(ids), bytes([4] * len(ids))
