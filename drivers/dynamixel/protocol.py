@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.dynamixel import checksum
-from puppet import compiled  # imported first: its guard decides which build loads
+from puppet import compiled
 
 # The compiled byte loop where the install built it; else the interpreted table
 # (faster than that loop run as Python).

@@ -103,3 +103,14 @@ def test_pure_mode_imports_every_module_from_source() -> None:
     )  # fmt: skip
     files = json.loads(out.stdout)
     assert all(f.endswith(".py") for f in files), files
+
+
+def test_a_driver_module_imported_first_still_passes_the_guard() -> None:
+    """``import drivers…`` before ``puppet``: the guard has run by the time the extension would load."""
+    code = "import drivers.dynamixel.checksum as c; print(c.__file__)"
+    env = {**os.environ, compiled.PURE_ENV: "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True,
+        check=True, timeout=60,
+    )  # fmt: skip
+    assert out.stdout.strip().endswith("checksum.py"), out.stdout
