@@ -82,26 +82,36 @@ def test_fast_reply_corruption_never_yields_a_wrong_value(iv, data) -> None:
 
 @given(ids_values, st.data())
 def test_fast_reply_clean_agrees_with_parse(iv, data) -> None:
-    """The one-pass check says clean exactly when the full parse finds every servo, no errors."""
+    """The one-pass check says clean exactly when the full parse finds every servo, no
+    errors; its compiled form (``checksum``, where built) and the interpreted one agree."""
+    from drivers.dynamixel import checksum
+
     ids, values = iv
     buf = bytearray(_reply(ids, values))
-    how = data.draw(st.sampled_from(["none", "flip", "cut", "error_bit"]))
+    how = data.draw(st.sampled_from(["none", "flip", "cut", "error_bit", "wrong_id"]))
     k = data.draw(st.integers(0, len(buf) - 1))
+    seg = data.draw(st.integers(0, len(ids) - 1))
     if how == "flip":
         buf[k] ^= data.draw(st.integers(1, 255))
     elif how == "cut":
         del buf[k:]
     elif how == "error_bit":  # a servo's error byte set, CRCs recomputed: valid but not clean
-        seg = data.draw(st.integers(0, len(ids) - 1))
         buf = bytearray(_reply(ids, values, errors={seg: 0x80}))
+    elif how == "wrong_id":  # another servo's ID, CRCs recomputed
+        buf = bytearray(_reply(ids, values, as_ids={seg: ids[seg] % 12 + 1}))
     reply = FastSyncReply(tuple(ids), 4)
     clean = reply.clean(bytes(buf))
     good, bad = FastSyncReply(tuple(ids), 4).parse(bytes(buf))
     full = FastSyncReply(tuple(ids), 4)
     full.parse(bytes(buf))
     assert clean == (bad is None and len(good) == len(ids) and full.error_bits == 0)
-    if how == "none":
-        assert clean
+    assert clean == reply.clean_table(bytes(buf))
+    if len(buf) == reply.size and buf[:8] == reply.head:  # what the native check assumes
+        native = checksum.fast_sync_clean(
+            bytes(buf), reply._crc_head, bytes(ids), bytes([4] * len(ids))
+        )
+        assert native == clean
+    assert clean == (how == "none")  # any flip, cut, error byte or wrong ID is caught
 
 
 def test_fast_sample_builder_makes_the_same_sample() -> None:
@@ -142,31 +152,6 @@ def test_the_native_crc_matches_the_table_and_the_textbook(data: bytes, start: i
     assert checksum.crc16(data, start) == p.crc16_table(data, start) == ref
     k = len(data) // 2
     assert checksum.crc16_span(data, k, len(data), checksum.crc16_span(data, 0, k, start)) == ref
-
-
-@given(ids_values, st.data())
-def test_the_native_reply_check_agrees_with_the_interpreted_one(iv, data) -> None:
-    """``checksum.fast_sync_clean`` (compiled where built) and ``clean_table`` agree on any damage."""
-    from drivers.dynamixel import checksum
-
-    ids, values = iv
-    buf = bytearray(_reply(ids, values))
-    how = data.draw(st.sampled_from(["none", "flip", "error_bit", "wrong_id"]))
-    k = data.draw(st.integers(8, len(buf) - 1))
-    if how == "flip":
-        buf[k] ^= data.draw(st.integers(1, 255))
-    elif how == "error_bit":  # CRCs recomputed: valid packets, not clean
-        seg = data.draw(st.integers(0, len(ids) - 1))
-        buf = bytearray(_reply(ids, values, errors={seg: 0x80}))
-    elif how == "wrong_id":
-        seg = data.draw(st.integers(0, len(ids) - 1))
-        buf = bytearray(_reply(ids, values, as_ids={seg: ids[seg] % 12 + 1}))
-    reply = FastSyncReply(tuple(ids), 4)
-    native = checksum.fast_sync_clean(
-        bytes(buf), reply._crc_head, bytes(ids), bytes([4] * len(ids))
-    )
-    assert native == reply.clean_table(bytes(buf)) == reply.clean(bytes(buf))
-    assert native == (how == "none")
 
 
 def test_the_native_reply_check_takes_odd_block_lengths() -> None:
