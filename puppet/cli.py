@@ -77,8 +77,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("devices", help="configured devices, and what is detected on this machine")
-    p.add_argument("config", nargs="?")
+    p = sub.add_parser(
+        "devices",
+        help="what is plugged in: HID pads, serial boards, Dynamixel buses, CAN, MIDI, OSC/VMC",
+        description="Finds every device family's devices: HID controllers (and the udev rule), "
+        "serial ports by id (listened to; silent ones get one harmless Dynamixel PING per "
+        "common baud rate), CAN channels, MIDI ports, OSC/VMC senders heard within a second.",
+    )
+    p.add_argument("config", nargs="?", help="also list the devices this config names")
+    add_detect_arguments(p)
+    p.add_argument("--json", action="store_true", help="one JSON object: configured and found")
     p.set_defaults(func=cmd_devices)
 
     p = sub.add_parser(
@@ -179,27 +187,55 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_devices(args: argparse.Namespace) -> int:
-    from puppet.config import load
+def add_detect_arguments(p: argparse.ArgumentParser) -> None:
+    """What ``devices`` and ``init`` share: where detection looks."""
+    p.add_argument(
+        "--mock",
+        metavar="NAMES",
+        default="",
+        help="start wire-level mocks and detect them too: hid, dynamixel, serial, midi, osc, vmc",
+    )
+    p.add_argument(
+        "--port", action="append", default=[], metavar="PATH", help="also probe this serial port"
+    )
+    p.add_argument(
+        "--listen-s",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="how long to listen for OSC/VMC senders and board lines (default 1)",
+    )
+    p.add_argument(
+        "--only-mocks",
+        action="store_true",
+        help="look only at the mocks and --port, not at this machine's devices",
+    )
 
-    cfg = load(args.config)
-    print(f"configured in {cfg.source}:")
-    for d in cfg.devices:
-        print(f"  {d.name:<14} driver={d.driver:<10} {'enabled' if d.enabled else 'disabled'}")
-    for m in cfg.mocks:
-        print(f"  {m.name:<14} mock={m.kind}")
-    print("detected on this machine:")
-    for name in registry.names("driver"):
-        try:
-            cls = registry.load("driver", name)
-        except RegistryError as exc:
-            print(f"  {name:<10} unavailable: {exc}")
-            continue
-        try:
-            found = cls.detect()
-        except Exception as exc:  # detection is best effort
-            found = [f"detection failed: {exc}"]
-        print(f"  {name:<10} " + (", ".join(found) if found else "none"))
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    from puppet.discover import detect
+
+    configured: list[dict[str, Any]] = []
+    if args.config:
+        from puppet.config import load
+
+        cfg = load(args.config)
+        configured = [
+            {"name": d.name, "driver": d.driver, "enabled": d.enabled} for d in cfg.devices
+        ] + [{"name": m.name, "mock": m.kind} for m in cfg.mocks]
+    found, report = detect(args)
+    if args.json:
+        print(json.dumps({"configured": configured, "found": [f.as_dict() for f in found]}))
+        return 0
+    if args.config:
+        print(f"configured in {args.config}:")
+        for c in configured:
+            what = f"mock={c['mock']}" if "mock" in c else f"driver={c['driver']}"
+            print(f"  {c['name']:<14} {what}")
+    print("detected:")
+    print(report)
+    if found:
+        print("next: `puppet init` writes a config for these; `puppet monitor` shows their channels")
     return 0
 
 

@@ -21,7 +21,11 @@ Rules for implementers:
   device that sends only undecodable data is at fault (say what was wrong);
   some garbage among good data is counted, not a fault.
 * ``detect()`` lists the devices of the family present on this machine
-  (``puppet devices``), best effort and quick.
+  (``puppet devices``), best effort and quick; ``discover(scope)`` says the
+  same as :class:`Found` records (what it is, the options that match it,
+  what to do next), looking also at the extra endpoints a :class:`Scope`
+  names (a mock's pty, a mock HID backend). Probes never write to a port
+  except with a question its family's devices answer harmlessly.
 * ``close()`` may be called more than once, and before ``open``; the pump
   opens the same driver again after a failure.
 
@@ -31,9 +35,11 @@ driver against its mock.
 
 from __future__ import annotations
 
+import glob
 import math
+import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from puppet.clock import Clock
@@ -59,6 +65,78 @@ class Driver(Protocol):
 
     @classmethod
     def detect(cls) -> list[str]: ...
+
+
+@dataclass
+class Scope:
+    """Where ``discover`` looks besides the machine's own devices."""
+
+    serial_ports: list[str] = field(default_factory=list)  # extra ports to probe (a mock's pty)
+    hid_backends: list[str] = field(default_factory=lambda: ["hid"])
+    midi_backends: list[str] = field(default_factory=lambda: [""])  # "": mido's default
+    osc_listen: list[str] = field(default_factory=lambda: ["127.0.0.1:9000"])
+    vmc_listen: list[str] = field(default_factory=lambda: ["127.0.0.1:39539", "127.0.0.1:39540"])
+    listen_s: float = 1.0  # how long to listen for senders and board lines
+    system: bool = True  # also the machine's own ports (/dev/serial/by-id, …)
+    claimed: set[str] = field(default_factory=set)  # ports an earlier family recognised
+
+
+@dataclass
+class Found:
+    """One detected device: enough to show it and to write its ``[[devices]]`` block."""
+
+    family: str  # the driver's registry name
+    name: str  # what a person calls it ("Wireless Controller", "3 × XM430-W350")
+    address: str  # where it is: a port, a HID path, a UDP address
+    options: dict[str, object] = field(default_factory=dict)  # ``[devices.options]`` matching it
+    details: dict[str, object] = field(default_factory=dict)  # VID:PID, IDs, baud, line format …
+    hints: list[str] = field(default_factory=list)  # what to do (a missing udev rule …)
+    ok: bool = True  # False: present but not usable as it is (no permission, unrecognised)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "family": self.family,
+            "name": self.name,
+            "address": self.address,
+            "ok": self.ok,
+            "options": dict(self.options),
+            "details": dict(self.details),
+            "hints": list(self.hints),
+        }
+
+
+BY_ID = "/dev/serial/by-id"
+
+
+def serial_ports(scope: Scope) -> list[dict[str, object]]:
+    """Serial ports to probe: by-id names first (stable across re-plugs), with pyserial's
+    USB description where it knows one, then the scope's extra ports; claimed ones left out."""
+    out: dict[str, dict[str, object]] = {}
+    if scope.system:
+        described: dict[str, dict[str, object]] = {}
+        try:
+            from serial.tools import list_ports
+
+            for p in list_ports.comports():
+                if p.vid is None and not p.device.startswith(("/dev/ttyUSB", "/dev/ttyACM")):
+                    continue  # legacy on-board UARTs (ttyS*): nothing is plugged there
+                described[os.path.realpath(p.device)] = {
+                    "vid_pid": f"{p.vid:04x}:{p.pid:04x}" if p.vid is not None else "",
+                    "serial": p.serial_number or "",
+                    "product": p.product or p.description or "",
+                    "device": p.device,
+                }
+        except ImportError:
+            pass
+        by_id = sorted(glob.glob(os.path.join(BY_ID, "*")))
+        for link in by_id:
+            real = os.path.realpath(link)
+            out[link] = dict(described.pop(real, {"device": real}), by_id=link)
+        for real, info in sorted(described.items()):
+            out[real] = info
+    for port in scope.serial_ports:
+        out.setdefault(port, {"device": os.path.realpath(port)})
+    return [dict(info, port=port) for port, info in out.items() if port not in scope.claimed]
 
 
 class NoiseWatch:
@@ -141,3 +219,12 @@ class DriverBase:
     def detect(cls) -> list[str]:
         """Devices of this family present on this machine (for ``puppet devices``)."""
         return []
+
+    # Families with a higher order are probed after the lower ones have claimed their
+    # ports: the Dynamixel ping goes only to ports no listening probe recognised.
+    discover_order: ClassVar[int] = 0
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """What ``detect`` finds, as records; families with more to say override it."""
+        return [Found("", s, s) for s in cls.detect()]

@@ -65,6 +65,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "serial": "puppet.mocks.serial_board.server:SerialBoardMock",
         "hid": "puppet.mocks.hid.server:HidReplayMock",
         "midi": "puppet.mocks.midi.device:MidiDeviceMock",
+        "udp_sender": "puppet.mocks.osc.sender:UdpSenderServer",
     },
     "mock": {
         "dynamixel": "puppet.mocks.dynamixel.cli:main",

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from puppet import mockhub
 from puppet.clock import Clock
-from puppet.driver import DriverBase
+from puppet.driver import DriverBase, Found, Scope
 from puppet.drivers.can.bus_errors import BusCondition, classify, from_bus_state
 from puppet.drivers.can.frames import FrameSpec, layout_spec
 from puppet.drivers.can.layout import SignalField
@@ -297,6 +297,38 @@ class CanDriver(DriverBase):
             except OSError:
                 continue
         return found
+
+    # python-can backends that can list their channels without a vendor DLL hanging
+    DETECT_INTERFACES = ("socketcan", "pcan", "kvaser", "gs_usb", "cantact", "ixxat", "vector")
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """CAN channels python-can can see, plus SocketCAN links it may miss (down ones)."""
+        found: dict[tuple[str, str], Found] = {}
+        if not scope.system:
+            return []
+        try:
+            import can
+
+            configs = can.detect_available_configs(interfaces=list(cls.DETECT_INTERFACES))
+        except Exception:  # python-can missing or a backend failing: sysfs below still works
+            configs = []
+        for c in configs:
+            interface, channel = str(c.get("interface", "")), str(c.get("channel", ""))
+            found[(interface, channel)] = Found(
+                "can", f"{interface} {channel}", f"{interface}:{channel}",
+                options={"interface": interface, "channel": channel},
+                details={k: str(v) for k, v in c.items()},
+            )  # fmt: skip
+        for entry in cls.detect():
+            channel = entry.split(":", 1)[1]
+            if ("socketcan", channel) not in found:
+                found[("socketcan", channel)] = Found(
+                    "can", f"socketcan {channel}", entry,
+                    options={"interface": "socketcan", "channel": channel},
+                    hints=[f"link is down? `sudo ip link set {channel} up type can bitrate 1000000`"],
+                )  # fmt: skip
+        return list(found.values())
 
 
 def _inline_spec(m: InlineMessage) -> FrameSpec:

@@ -29,7 +29,7 @@ from typing import Any
 from puppet import mockhub
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
-from puppet.driver import DriverBase, NoiseWatch
+from puppet.driver import DriverBase, Found, NoiseWatch, Scope
 from puppet.drivers.hid.channels import ReportPlan, plan_channels
 from puppet.drivers.hid.decoder import Decoder, SlotKind
 from puppet.drivers.hid.descriptor import DescriptorError, parse_descriptor
@@ -45,6 +45,15 @@ UDEV_HINT = (
     f"`sudo cp {UDEV_RULE} /etc/udev/rules.d/ && sudo udevadm control --reload-rules "
     "&& sudo udevadm trigger`, then unplug and replug the device"
 )
+
+# Where udev looks for rules: the shipped rule counts as installed in any of them.
+UDEV_DIRS = ("/etc/udev/rules.d", "/run/udev/rules.d", "/lib/udev/rules.d", "/usr/lib/udev/rules.d")
+
+
+def udev_rule_installed(dirs: Sequence[str] = UDEV_DIRS) -> bool:
+    name = Path(UDEV_RULE).name
+    return any(os.path.exists(os.path.join(d, name)) for d in dirs)
+
 
 # Application collections that are game controllers (the default match).
 CONTROLLER_USAGES = frozenset(
@@ -399,3 +408,63 @@ class HidDriver(DriverBase):
             return [describe_info(i) for i in backend.enumerate()]
         except (DriverError, OSError):
             return []
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """Game controllers on each backend, with the match rule (VID/PID, serial)
+        a config keeps across ports, and whether this user may open them."""
+        found: list[Found] = []
+        for backend_name in scope.hid_backends:
+            if backend_name == "hid" and not scope.system:
+                continue
+            try:
+                infos = load_backend(backend_name).enumerate()
+            except (DriverError, OSError) as exc:
+                if backend_name != "hid":
+                    found.append(Found("hid", backend_name, backend_name, ok=False, hints=[str(exc)]))
+                continue
+            for info in infos:
+                if (info.get("usage_page"), info.get("usage")) not in CONTROLLER_USAGES:
+                    continue  # keyboards and mice are not puppeteering devices
+                found.append(_found(info, backend_name))
+        return found
+
+
+def _found(info: dict[str, Any], backend: str) -> Found:
+    path = _as_str(info.get("path", b""))
+    vid, pid = int(info.get("vendor_id") or 0), int(info.get("product_id") or 0)
+    serial = str(info.get("serial_number") or "")
+    options: dict[str, object] = {"vid": vid, "pid": pid}
+    if serial:
+        options["serial"] = serial  # tells two identical pads apart, whatever port they are on
+    if backend != "hid":
+        options["backend"] = backend
+    profile = find_profile("auto", vid, pid)
+    hints: list[str] = []
+    ok = True
+    node = path if path.startswith("/dev/") else ""
+    if node and sys.platform.startswith("linux"):
+        if not os.access(node, os.R_OK | os.W_OK):
+            ok = False
+            hints.append(f"no permission on {node}: {UDEV_HINT}")
+        elif not udev_rule_installed():
+            hints.append(
+                f"readable now, but the udev rule is not installed ({UDEV_RULE}); "
+                "without it the pad may be root-only after a replug"
+            )
+    return Found(
+        "hid",
+        str(info.get("product_string") or "HID device"),
+        path,
+        options=options,
+        details={
+            "vid_pid": f"{vid:04x}:{pid:04x}",
+            "serial": serial,
+            "manufacturer": str(info.get("manufacturer_string") or ""),
+            "usage": f"{int(info.get('usage_page') or 0):04x}:{int(info.get('usage') or 0):04x}",
+            "profile": profile.name if profile is not None else "none",
+            "udev_rule": udev_rule_installed(),
+        },
+        hints=hints,
+        ok=ok,
+    )

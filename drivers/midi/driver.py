@@ -30,7 +30,7 @@ from typing import Any
 from puppet import mockhub
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
-from puppet.driver import DriverBase
+from puppet.driver import DriverBase, Found, Scope
 from puppet.errors import DeviceNotFound, DriverError
 from puppet.types import ChannelSpec, Sample
 
@@ -81,6 +81,29 @@ class MidiDriver(DriverBase):
             return [f"midi: {n}" for n in mido.get_input_names()]
         except Exception:  # no backend library or no system MIDI: nothing detected
             return []
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """MIDI input ports of each backend (mido's default: rtmidi/ALSA)."""
+        import mido
+
+        found: list[Found] = []
+        for name in scope.midi_backends:
+            if not name and not scope.system:
+                continue
+            try:
+                ports = mido.Backend(name or None, load=True).get_input_names()
+            except Exception as exc:  # no rtmidi, no ALSA sequencer: say so, find the rest
+                if name:
+                    found.append(Found("midi", name, name, ok=False, hints=[str(exc)]))
+                continue
+            for port in ports:
+                options: dict[str, object] = {"port": port}
+                if name:
+                    options["backend"] = name
+                found.append(Found("midi", port, port, options=options,
+                                   details={"backend": name or "default"}))  # fmt: skip
+        return found
 
     def open(self) -> None:
         import mido

@@ -18,7 +18,7 @@ from typing import Any
 
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
-from puppet.driver import DriverBase, NoiseWatch
+from puppet.driver import DriverBase, Found, NoiseWatch, Scope
 from puppet.drivers.osc.listener import UdpListener, check_listen
 from puppet.drivers.osc.wire import Message, OscDecodeError, decode
 from puppet.types import ChannelSpec, Health, Sample
@@ -99,6 +99,13 @@ class UdpOscDriver(DriverBase):
 
 class OscDriver(UdpOscDriver):
     Options = OscInOptions
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """OSC senders heard on the scope's addresses (default 127.0.0.1:9000) within listen_s."""
+        from puppet.drivers.osc.probe import listen
+
+        return [f for a in scope.osc_listen if (f := listen(a, scope.listen_s, "osc")) is not None]
 
     def __init__(self, name: str, options: OscInOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)

@@ -30,6 +30,7 @@ import numpy as np
 from puppet.anim.quat import to_euler
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
+from puppet.driver import Found, Scope
 from puppet.drivers.osc.driver import UdpOscDriver
 from puppet.drivers.osc.listener import check_listen
 from puppet.drivers.osc.wire import Message
@@ -73,6 +74,13 @@ def _floats(args: tuple[Any, ...], start: int, n: int) -> list[float] | None:
 
 class VmcDriver(UdpOscDriver):
     Options = VmcInOptions
+
+    @classmethod
+    def discover(cls, scope: Scope) -> list[Found]:
+        """VMC performers heard on the default ports (39539 and 39540) within listen_s."""
+        from puppet.drivers.osc.probe import listen
+
+        return [f for a in scope.vmc_listen if (f := listen(a, scope.listen_s, "vmc")) is not None]
 
     def __init__(self, name: str, options: VmcInOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)

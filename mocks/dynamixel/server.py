@@ -100,6 +100,11 @@ class BusMockOptions:
         False, doc="run the bus in a child process (its timing does not share our GIL)"
     )
     faults: tuple[FaultSpec, ...] = opt((), doc="faults injected on a schedule")
+    check_baud: bool = opt(
+        False,
+        doc="answer only while the host's port is set to the bus baud, as real servos do "
+        "(a baud scan then finds the right one)",
+    )
 
     def check(self, where: Where) -> None:
         try:
@@ -389,6 +394,9 @@ class DynamixelBusMock:
                     break
                 n = end - buf.find(p.HEADER, start)
                 start = end
+                if not self._baud_matches(master):
+                    self.bus.counts["bad_packets"] += 1  # at another baud it is line noise
+                    continue
                 # the instruction's last byte is on the wire after its own wire time
                 t_in = max(arrived, bus_free) + self.bus.wire(n)
                 with self._lock:
@@ -402,6 +410,18 @@ class DynamixelBusMock:
                         break
                 bus_free = t_in + (replies[-1].at if replies else 0.0)
                 arrived = bus_free
+
+    def _baud_matches(self, master: int) -> bool:
+        if not self.options.check_baud:
+            return True
+        import termios
+
+        want = getattr(termios, f"B{self.options.baud}", None)
+        try:
+            speed = termios.tcgetattr(master)[5]  # the pty's pair shares the host's settings
+        except (OSError, termios.error):
+            return True
+        return want is None or speed == want
 
     def _apply_schedule(self) -> None:
         now = self.now()

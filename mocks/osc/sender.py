@@ -13,10 +13,13 @@ import math
 import socket
 import threading
 import time
+from dataclasses import dataclass
 from typing import Literal
 
 from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
 from pythonosc.osc_message_builder import OscMessageBuilder
+
+from puppet.config.schema import opt
 
 VMC_BONES = ("Hips", "Spine", "Chest", "Neck", "Head")
 
@@ -96,3 +99,38 @@ class UdpSenderMock:
                 self.sent += 1
         finally:
             sock.close()
+
+
+@dataclass(frozen=True)
+class UdpSenderOptions:
+    kind: Literal["osc", "vmc"] = "osc"
+    host: str = "127.0.0.1"
+    port: int = opt(0, min=0, max=65535, doc="0: a free port on the host")
+    rate_hz: float = opt(60.0, min=0.1, max=10000.0)
+
+
+class UdpSenderServer:
+    """``[[mocks]] kind = "udp_sender"``: a sender the daemon starts; its endpoint is ``host:port``."""
+
+    Options = UdpSenderOptions
+
+    def __init__(self, name: str, options: UdpSenderOptions | None = None) -> None:
+        self.name = name
+        self.options = options or UdpSenderOptions()
+        self.sender: UdpSenderMock | None = None
+
+    def start(self) -> str:
+        o = self.options
+        port = o.port
+        if not port:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind((o.host, 0))
+                port = int(s.getsockname()[1])
+        self.sender = UdpSenderMock(o.host, port, o.kind, o.rate_hz)
+        self.sender.start()
+        return f"{o.host}:{port}"
+
+    def stop(self) -> None:
+        if self.sender is not None:
+            self.sender.stop()
+            self.sender = None
