@@ -29,7 +29,9 @@ NO_DISPLAY = "no display: running headless; use `puppet render` for pictures"
 EXAMPLES: dict[str, str] = {
     "run": "puppet run --duration 20\n  puppet run configs/waldo-arm.toml --record takes/ --json",
     "check": "puppet check configs/gamepad.toml",
-    "devices": "puppet devices configs/demo.toml",
+    "devices": "puppet devices --json\n  puppet devices --mock hid,dynamixel,serial --only-mocks",
+    "init": "puppet init my-puppet/\n  puppet init --mock hid,dynamixel --character hero.vrm",
+    "monitor": "puppet monitor configs/gamepad.toml",
     "bench": "puppet bench core --quick --json",
     "mock": "puppet mock dynamixel --ids 1-12 --baud 4000000\n  puppet mock can -h",
     "hid": "puppet hid list --all",
@@ -223,7 +225,7 @@ def cmd_devices(args: argparse.Namespace) -> int:
         configured = [
             {"name": d.name, "driver": d.driver, "enabled": d.enabled} for d in cfg.devices
         ] + [{"name": m.name, "mock": m.kind} for m in cfg.mocks]
-    found, report = detect(args)
+    found, report, _ = detect(args)
     if args.json:
         print(json.dumps({"configured": configured, "found": [f.as_dict() for f in found]}))
         return 0

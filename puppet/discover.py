@@ -16,7 +16,7 @@ import sys
 import tempfile
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from puppet import mockhub, registry
@@ -90,6 +90,7 @@ class RunningMocks:
     scope: Scope
     specs: list[MockSpec] = field(default_factory=list)
     aliases: dict[str, str] = field(default_factory=dict)  # endpoint address → "mock:NAME"
+    marks: dict[str, str] = field(default_factory=dict)  # addresses kept, but from a mock
     _stops: list[Any] = field(default_factory=list)
 
     def stop(self) -> None:
@@ -129,6 +130,9 @@ def mocks_running(names: Sequence[str], scope: Scope) -> Iterator[RunningMocks]:
                 run.aliases[endpoint["port"]] = alias
             elif spec.kind == "udp_sender":
                 (scope.osc_listen if name == "osc" else scope.vmc_listen).append(str(endpoint))
+                run.marks[str(endpoint)] = alias
+                # a config starting this sender again must send to the port its device listens on
+                run.specs[-1] = replace(spec, options={**spec.options, "port": int(str(endpoint).rsplit(":", 1)[1])})
         yield run
     finally:
         run.stop()
@@ -161,10 +165,16 @@ def _one(name: str, cls: Any, scope: Scope) -> list[Found]:
     return found
 
 
-def discover_all(scope: Scope, aliases: dict[str, str] | None = None) -> list[Found]:
+def discover_all(
+    scope: Scope, aliases: dict[str, str] | None = None, marks: dict[str, str] | None = None
+) -> list[Found]:
     """Every family's findings; ports one family recognised are not probed by later ones."""
     with _quiet_libraries():
-        return _discover_all(scope, aliases)
+        found = _discover_all(scope, aliases)
+    for f in found:
+        if f.address in (marks or {}):
+            f.details["mock"] = (marks or {})[f.address]
+    return found
 
 
 @contextlib.contextmanager
@@ -269,9 +279,10 @@ def scope_from_args(args: Any) -> Scope:
     )
 
 
-def detect(args: Any) -> tuple[list[Found], str]:
-    """``puppet devices``: start the asked-for mocks, probe everything, stop the mocks."""
+def detect(args: Any) -> tuple[list[Found], str, list[MockSpec]]:
+    """``puppet devices``: start the asked-for mocks, probe everything, stop the mocks.
+    Returns the findings, the report, and the mocks as a config would start them."""
     scope = scope_from_args(args)
     with mocks_running(parse_mock_names(getattr(args, "mock", "") or ""), scope) as run:
-        found = discover_all(scope, run.aliases)
-    return found, text_report(found, scope)
+        found = discover_all(scope, run.aliases, run.marks)
+    return found, text_report(found, scope), run.specs

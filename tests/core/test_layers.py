@@ -40,10 +40,11 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sinks", ("puppet.sink",)),  # a sink is handed the built config and skeleton
     ("pipeline", ("puppet.pipeline",)),
     ("runtime", ("puppet.loop", "puppet.pump", "puppet.status", "puppet.outputs", "puppet.view",
-                 "puppet.take.resolve", "puppet.take.recorder")),
+                 "puppet.take.resolve", "puppet.take.recorder", "puppet.discover")),
     ("daemon", ("puppet.daemon",)),
+    ("onboarding", ("puppet.starter", "puppet.monitor")),  # they run a daemon on the devices
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
-             "puppet.view.cli", "puppet.character.cli")),
+             "puppet.view.cli", "puppet.character.cli", "puppet.onboard_cli")),
 )  # fmt: skip
 ROOT_PACKAGE_LAYER = "base"  # puppet/__init__.py itself
 
