@@ -215,29 +215,27 @@ def add_detect_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_devices(args: argparse.Namespace) -> int:
+    from puppet.config import load
     from puppet.discover import detect
 
-    configured: list[dict[str, Any]] = []
-    if args.config:
-        from puppet.config import load
-
-        cfg = load(args.config)
-        configured = [
-            {"name": d.name, "driver": d.driver, "enabled": d.enabled} for d in cfg.devices
-        ] + [{"name": m.name, "mock": m.kind} for m in cfg.mocks]
+    cfg = load(args.config)  # without CONFIG: the built-in demo's
+    configured: list[dict[str, Any]] = [
+        {"name": d.name, "driver": d.driver, "enabled": d.enabled} for d in cfg.devices
+    ] + [{"name": m.name, "mock": m.kind} for m in cfg.mocks]
     found, report, _ = detect(args)
     if args.json:
         print(json.dumps({"configured": configured, "found": [f.as_dict() for f in found]}))
         return 0
-    if args.config:
-        print(f"configured in {args.config}:")
-        for c in configured:
-            what = f"mock={c['mock']}" if "mock" in c else f"driver={c['driver']}"
-            print(f"  {c['name']:<14} {what}")
-    print("detected:")
+    print(f"configured in {cfg.source}" + ("" if args.config else " (the built-in demo)") + ":")
+    for c in configured:
+        what = f"mock={c['mock']}" if "mock" in c else f"driver={c['driver']}"
+        print(f"  {c['name']:<14} {what}")
+    print("detected on this machine:")
     print(report)
     if found:
-        print("next: `puppet init` writes a config for these; `puppet monitor` shows their channels")
+        print(
+            "next: `puppet init` writes a config for these; `puppet monitor` shows their channels"
+        )
     return 0
 
 

@@ -132,7 +132,9 @@ def mocks_running(names: Sequence[str], scope: Scope) -> Iterator[RunningMocks]:
                 (scope.osc_listen if name == "osc" else scope.vmc_listen).append(str(endpoint))
                 run.marks[str(endpoint)] = alias
                 # a config starting this sender again must send to the port its device listens on
-                run.specs[-1] = replace(spec, options={**spec.options, "port": int(str(endpoint).rsplit(":", 1)[1])})
+                run.specs[-1] = replace(
+                    spec, options={**spec.options, "port": int(str(endpoint).rsplit(":", 1)[1])}
+                )
         yield run
     finally:
         run.stop()
@@ -159,7 +161,9 @@ def _one(name: str, cls: Any, scope: Scope) -> list[Found]:
         else:
             found = list(discover(scope))
     except Exception as exc:  # a probe's failure is one line, the other families still report
-        return [Found(name, "detection failed", "", ok=False, hints=[f"{type(exc).__name__}: {exc}"])]
+        return [
+            Found(name, "detection failed", "", ok=False, hints=[f"{type(exc).__name__}: {exc}"])
+        ]
     for f in found:
         f.family = f.family or name
     return found
@@ -257,17 +261,21 @@ def _details_line(f: Found) -> str:
     if f.family == "hid":
         rule = "udev rule installed" if d.get("udev_rule") else "udev rule not installed"
         serial = f" serial {d['serial']}" if d.get("serial") else ""
-        return f"{d.get('vid_pid')}{serial} usage {d.get('usage')} profile {d.get('profile')}; {rule}"
+        return (
+            f"{d.get('vid_pid')}{serial} usage {d.get('usage')} profile {d.get('profile')}; {rule}"
+        )
     if f.family == "dynamixel":
         models = d.get("models", {})
         ids = ", ".join(f"{i} ({m})" for i, m in models.items()) if isinstance(models, dict) else ""
         return f"{d.get('baud')} baud, IDs {ids}"
     if f.family == "serial" and "protocol" in d:
-        fields = ",".join(str(x) for x in d.get("fields", []) or [])
+        raw = d.get("fields")
+        fields = ",".join(str(x) for x in raw) if isinstance(raw, list) else ""
         return f"{d.get('baud')} baud, {d.get('protocol')} lines ({fields}), {d.get('lines')} heard"
     if f.family in ("osc", "vmc") and "addresses" in d:
-        addr = d.get("addresses") or []
-        return f"{d.get('datagrams')} datagrams: {', '.join(str(a) for a in list(addr)[:4])}"
+        addr = d.get("addresses")
+        heard = ", ".join(str(a) for a in addr[:4]) if isinstance(addr, list) else ""
+        return f"{d.get('datagrams')} datagrams: {heard}"
     return ""
 
 

@@ -78,9 +78,13 @@ class Monitor:
 
     def _range(self, cid: str, track: Track) -> tuple[float, float]:
         spec = self.daemon.channels.specs.get(cid)
-        if spec is not None and math.isfinite(spec.minimum) and math.isfinite(spec.maximum):
-            if spec.maximum > spec.minimum:
-                return spec.minimum, spec.maximum
+        if (
+            spec is not None
+            and math.isfinite(spec.minimum)
+            and math.isfinite(spec.maximum)
+            and spec.maximum > spec.minimum
+        ):
+            return spec.minimum, spec.maximum
         return track.lo, track.hi
 
     def update(self, now: float) -> None:
@@ -182,7 +186,8 @@ class Monitor:
             rows.append("  no samples yet" + (" from this device" if self.device_filter else ""))
         rows += [
             "",
-            f"last moved: {self.last_moved or '—'}" + (f"   {self.message}" if self.message else ""),
+            f"last moved: {self.last_moved or '—'}"
+            + (f"   {self.message}" if self.message else ""),
             KEYS_HELP,
         ]
         return "\n".join(r[: width + 16] + "\x1b[K" for r in rows)

@@ -73,7 +73,11 @@ class ChannelSeen:
 
     def in_range(self) -> tuple[float, float, str]:
         """The input range of its binding, and where it came from (for the comment)."""
-        if math.isfinite(self.minimum) and math.isfinite(self.maximum) and self.maximum > self.minimum:
+        if (
+            math.isfinite(self.minimum)
+            and math.isfinite(self.maximum)
+            and self.maximum > self.minimum
+        ):
             return self.minimum, self.maximum, "the device's own range"
         if self.moved:
             pad = 0.1 * (self.hi - self.lo)
@@ -119,13 +123,16 @@ def _devices_data(plan: Plan) -> dict[str, Any]:
     data: dict[str, Any] = {
         "mocks": [{"name": m.name, "kind": m.kind, "options": dict(m.options)} for m in plan.mocks],
         "devices": [
-            {"name": name, "driver": f.family, "options": dict(f.options)} for name, f in plan.devices
+            {"name": name, "driver": f.family, "options": dict(f.options)}
+            for name, f in plan.devices
         ],
     }
     return data
 
 
-def listen_channels(data: dict[str, Any], source: Path, seconds: float = PROBE_S) -> dict[str, list[ChannelSeen]]:
+def listen_channels(
+    data: dict[str, Any], source: Path, seconds: float = PROBE_S
+) -> dict[str, list[ChannelSeen]]:
     """Run the daemon on just these devices for a moment; each device's channels as seen."""
     cfg = from_dict(data, source)
     daemon = Daemon(cfg)
@@ -176,7 +183,9 @@ def rig_targets(skeleton: Any) -> list[tuple[str, float, float]]:
             continue
         if i not in picked:
             picked.append(i)
-    rotational = [i for i in range(len(dofs)) if i not in picked and not dofs[i].endswith(("tx", "ty", "tz"))]
+    rotational = [
+        i for i in range(len(dofs)) if i not in picked and not dofs[i].endswith(("tx", "ty", "tz"))
+    ]
     out = []
     for i in picked + rotational:
         lo, hi = float(lower[i]), float(upper[i])
@@ -230,8 +239,14 @@ def build_document(plan: Plan, rig: dict[str, Any], targets: Sequence[tuple[str,
                    record_dir: str = "takes") -> tomlkit.TOMLDocument:  # fmt: skip
     doc = tomlkit.document()
     doc.add(tomlkit.comment("Written by `puppet init` for what was plugged in. Try it:"))
-    doc.add(tomlkit.comment("  puppet monitor puppet.toml   # every channel live: wiggle one to see its name"))
-    doc.add(tomlkit.comment("  puppet run puppet.toml       # the puppet moves; `r` records a take"))
+    doc.add(
+        tomlkit.comment(
+            "  puppet monitor puppet.toml   # every channel live: wiggle one to see its name"
+        )
+    )
+    doc.add(
+        tomlkit.comment("  puppet run puppet.toml       # the puppet moves; `r` records a take")
+    )
     doc.add(tomlkit.comment("  puppet calibrate puppet.toml # measure each channel's real range"))
     doc.add(tomlkit.nl())
     daemon = tomlkit.table()
@@ -251,7 +266,9 @@ def build_document(plan: Plan, rig: dict[str, Any], targets: Sequence[tuple[str,
     doc.add("record", record)
     if plan.mocks:
         doc.add(tomlkit.nl())
-        doc.add(tomlkit.comment("--- mocks: emulated devices (delete this block for the real ones) ---"))
+        doc.add(
+            tomlkit.comment("--- mocks: emulated devices (delete this block for the real ones) ---")
+        )
         mocks = tomlkit.aot()
         for m in plan.mocks:
             t = tomlkit.table()
@@ -262,7 +279,9 @@ def build_document(plan: Plan, rig: dict[str, Any], targets: Sequence[tuple[str,
             mocks.append(t)
         doc.add("mocks", mocks)
     doc.add(tomlkit.nl())
-    doc.add(tomlkit.comment("--- devices: each with the options that find it again after a replug ---"))
+    doc.add(
+        tomlkit.comment("--- devices: each with the options that find it again after a replug ---")
+    )
     devices = tomlkit.aot()
     for name, f in plan.devices:
         t = tomlkit.table()
@@ -279,7 +298,11 @@ def build_document(plan: Plan, rig: dict[str, Any], targets: Sequence[tuple[str,
         doc.add("bindings", bindings)
     if commented:
         doc.add(tomlkit.nl())
-        doc.add(tomlkit.comment("More channels: uncomment a block and pick its target (`puppet rig show`)."))
+        doc.add(
+            tomlkit.comment(
+                "More channels: uncomment a block and pick its target (`puppet rig show`)."
+            )
+        )
         for line in commented:
             doc.add(tomlkit.comment(line))
     return doc
@@ -323,7 +346,9 @@ def _bindings(plan: Plan, targets: Sequence[tuple[str, float, float]]) -> tuple[
             t.comment(f"{c.id}: {what}")
             live.append(t)
             continue
-        target, lo, hi = spare[len(commented) // 6 % len(spare)] if spare else ("head.y", -30.0, 30.0)
+        target, lo, hi = (
+            spare[len(commented) // 6 % len(spare)] if spare else ("head.y", -30.0, 30.0)
+        )
         in_lo, in_hi, _ = c.in_range()
         kind = "button" if c.event or (c.minimum == 0 and c.maximum == 1) else "channel"
         commented += [
@@ -348,7 +373,9 @@ def rig_for(directory: Path, character: str | None, force: bool) -> tuple[dict[s
     if character:
         path = Path(character).resolve()
         if not path.is_file():
-            raise ConfigError(character, "", "a character file (.vrm, .glb, .gltf, .urdf)", "no such file")
+            raise ConfigError(
+                character, "", "a character file (.vrm, .glb, .gltf, .urdf)", "no such file"
+            )
         try:
             rel = str(path.relative_to(directory.resolve()))
         except ValueError:
@@ -358,7 +385,9 @@ def rig_for(directory: Path, character: str | None, force: bool) -> tuple[dict[s
     if not rig_path.exists() or force:
         demo = tomlkit.parse(default_config_path().read_text(encoding="utf-8"))
         out = tomlkit.document()
-        out.add(tomlkit.comment("The demo character's skeleton (joints in degrees, Y up, facing +Z)."))
+        out.add(
+            tomlkit.comment("The demo character's skeleton (joints in degrees, Y up, facing +Z).")
+        )
         out.add("rig", demo["rig"])
         rig_path.write_text(tomlkit.dumps(out), encoding="utf-8")
     return {"file": RIG_NAME}, f"the demo rig ({RIG_NAME})"
@@ -370,7 +399,9 @@ def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockS
     """Write ``directory/puppet.toml``; raises ConfigError (nothing written) when it exists."""
     target = directory / CONFIG_NAME
     if target.exists() and not force:
-        raise ConfigError(str(target), "", "no existing config (pass --force to overwrite it)", "a file")
+        raise ConfigError(
+            str(target), "", "no existing config (pass --force to overwrite it)", "a file"
+        )
     directory.mkdir(parents=True, exist_ok=True)
     plan = Plan(devices=name_devices(found))
     plan.mocks = mocks_for(plan.devices, specs)

@@ -421,7 +421,9 @@ class HidDriver(DriverBase):
                 infos = load_backend(backend_name).enumerate()
             except (DriverError, OSError) as exc:
                 if backend_name != "hid":
-                    found.append(Found("hid", backend_name, backend_name, ok=False, hints=[str(exc)]))
+                    found.append(
+                        Found("hid", backend_name, backend_name, ok=False, hints=[str(exc)])
+                    )
                 continue
             for info in infos:
                 if (info.get("usage_page"), info.get("usage")) not in CONTROLLER_USAGES:

@@ -33,7 +33,7 @@ def listen(listen: str, listen_s: float, family: str) -> Found | None:
             sock.settimeout(left)
             try:
                 data, src = sock.recvfrom(65535)
-            except (TimeoutError, socket.timeout):
+            except TimeoutError:
                 break
             datagrams += 1
             senders.add(f"{src[0]}:{src[1]}")

@@ -10,6 +10,7 @@ nobody knows is reported and claimed, so nothing writes to it.
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import time
@@ -53,7 +54,7 @@ def recognise(data: bytes) -> dict[str, Any] | None:
         rows = [r for r in csv_rows if len(r) == width]
         if len(rows) >= MIN_LINES:
             first = [r[0] for r in rows]
-            clock = width > 1 and all(b > a for a, b in zip(first, first[1:]))
+            clock = width > 1 and all(b > a for a, b in itertools.pairwise(first))
             names = (["t"] if clock else []) + [f"p{i}" for i in range(width - clock)]
             lo = [min(r[k] for r in rows) for k in range(width)]
             hi = [max(r[k] for r in rows) for k in range(width)]
@@ -105,7 +106,9 @@ def probe(port: str, listen_s: float, info: dict[str, object]) -> Found | None:
             options["time_field"] = ""  # no board clock column
         hints = []
         if fmt["protocol"] == "binary":
-            hints.append("binary frames (sync AA 55): describe the fields in [devices.options.binary]")
+            hints.append(
+                "binary frames (sync AA 55): describe the fields in [devices.options.binary]"
+            )
         return Found(
             "serial",
             str(info.get("product") or "sensor board"),

@@ -10,6 +10,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import given
@@ -24,7 +25,7 @@ from puppet.drivers.serial_board.probe import recognise
 REPO = Path(__file__).resolve().parents[2]
 
 
-def devices_json(*args: str) -> dict:
+def devices_json(*args: str) -> dict[str, Any]:
     env = dict(os.environ, PYTHONPATH=str(REPO), PUPPET_PURE="1")
     out = subprocess.run(
         [sys.executable, "-m", "puppet", "devices", "--json", "--only-mocks", *args],
@@ -48,7 +49,13 @@ def test_every_mock_family_is_found_with_its_details() -> None:
     assert set(d["details"]["models"].values()) == {"XM430-W350"}
     assert d["options"] == {"port": "mock:waldo-bus", "baud": 1_000_000, "ids": "1-3"}
     s = by["serial"]
-    assert s["details"]["protocol"] == "csv" and s["options"]["fields"] == ["t", "p0", "p1", "p2", "p3"]
+    assert s["details"]["protocol"] == "csv" and s["options"]["fields"] == [
+        "t",
+        "p0",
+        "p1",
+        "p2",
+        "p3",
+    ]
     assert by["midi"]["options"]["port"] == "mock:faders"
     assert "/fader/1" in by["osc"]["details"]["addresses"]
     assert any(a.startswith("/VMC/Ext/") for a in by["vmc"]["details"]["addresses"])

@@ -49,7 +49,9 @@ def moved_dofs(config: Path, seconds: float = 1.5) -> np.ndarray:
 
 @pytest.mark.slow
 def test_init_for_mocks_writes_a_config_that_checks_and_moves(tmp_path: Path) -> None:
-    out = puppet("init", str(tmp_path), "--mock", "hid,dynamixel", "--only-mocks", "--listen-s", "0.3")
+    out = puppet(
+        "init", str(tmp_path), "--mock", "hid,dynamixel", "--only-mocks", "--listen-s", "0.3"
+    )
     assert out.returncode == 0, out.stderr
     config = tmp_path / "puppet.toml"
     assert "wrote" in out.stdout and (tmp_path / "demo-rig.toml").is_file()
@@ -83,7 +85,9 @@ def test_init_refuses_to_overwrite(tmp_path: Path, capsys: pytest.CaptureFixture
     assert (tmp_path / "puppet.toml").read_text() == "# mine\n"
 
 
-def test_init_with_nothing_found_still_checks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_init_with_nothing_found_still_checks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["init", str(tmp_path), "--only-mocks", "--listen-s", "0.05"]) == 0
     assert "no usable device" in capsys.readouterr().out
     cfg = load(tmp_path / "puppet.toml")
@@ -103,7 +107,9 @@ def test_init_force_onto_a_character(tmp_path: Path) -> None:
     load(tmp_path / "puppet.toml")
 
 
-def test_init_missing_character_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_init_missing_character_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["init", str(tmp_path), "--only-mocks", "--character", "nope.vrm"]) == 2
     err = capsys.readouterr().err
     assert "nope.vrm" in err and "Traceback" not in err
