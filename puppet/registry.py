@@ -86,6 +86,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "dynamics": "puppet.benchmarks.dynamics:run",
         "interop": "puppet.benchmarks.interop:run",
         "character": "puppet.benchmarks.character:run",
+        "onboarding": "puppet.benchmarks.onboarding:run",
     },
 }
 

@@ -103,9 +103,9 @@ class OscDriver(UdpOscDriver):
     @classmethod
     def discover(cls, scope: Scope) -> list[Found]:
         """OSC senders heard on the scope's addresses (default 127.0.0.1:9000) within listen_s."""
-        from puppet.drivers.osc.probe import listen
+        from puppet.drivers.osc.probe import listen_all
 
-        return [f for a in scope.osc_listen if (f := listen(a, scope.listen_s, "osc")) is not None]
+        return listen_all(scope.osc_listen, scope.listen_s, "osc")
 
     def __init__(self, name: str, options: OscInOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)

@@ -62,3 +62,14 @@ def listen(listen: str, listen_s: float, family: str) -> Found | None:
         hints=[f"{bad} of {datagrams} datagrams were not OSC"] if bad else [],
         ok=bad < datagrams,
     )  # fmt: skip
+
+
+def listen_all(addresses: list[str], listen_s: float, family: str) -> list[Found]:
+    """:func:`listen` on every address at once (the ports' seconds overlap)."""
+    if not addresses:
+        return []
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=len(addresses)) as pool:
+        heard = list(pool.map(lambda a: listen(a, listen_s, family), addresses))
+    return [f for f in heard if f is not None]

@@ -78,9 +78,9 @@ class VmcDriver(UdpOscDriver):
     @classmethod
     def discover(cls, scope: Scope) -> list[Found]:
         """VMC performers heard on the default ports (39539 and 39540) within listen_s."""
-        from puppet.drivers.osc.probe import listen
+        from puppet.drivers.osc.probe import listen_all
 
-        return [f for a in scope.vmc_listen if (f := listen(a, scope.listen_s, "vmc")) is not None]
+        return listen_all(scope.vmc_listen, scope.listen_s, "vmc")
 
     def __init__(self, name: str, options: VmcInOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)
