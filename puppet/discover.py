@@ -280,11 +280,14 @@ def _details_line(f: Found) -> str:
 
 
 def scope_from_args(args: Any) -> Scope:
-    return Scope(
+    scope = Scope(
         serial_ports=list(getattr(args, "port", []) or []),
         listen_s=max(0.05, float(getattr(args, "listen_s", 1.0))),
         system=not getattr(args, "only_mocks", False),
     )
+    if not scope.system:  # the default UDP ports are this machine's too: senders on it
+        scope.osc_listen, scope.vmc_listen = [], []
+    return scope
 
 
 def detect(args: Any) -> tuple[list[Found], str, list[MockSpec]]:

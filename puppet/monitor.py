@@ -5,7 +5,7 @@ reads its channel table and device statuses. A channel *moves* when it leaves
 a band around where it last moved to (3 % of its range), so sensor noise does
 not steal the highlight from the stick a person is wiggling.
 
-Keys: ``1``–``9`` show one device, ``0`` all of them, ``c`` copies the
+Keys: ``1``–``9`` (or Tab, in turn) show one device, ``0`` all of them, ``c`` copies the
 highlighted channel's name (printed, and sent to the terminal's clipboard
 with an OSC 52 escape), ``q`` quits.
 """
@@ -29,7 +29,7 @@ from puppet.types import Health
 
 MOVE_SHARE = 0.03  # of a channel's range: smaller changes are noise
 RATE_WINDOW_S = 1.0
-KEYS_HELP = "1-9 one device  0 all  c copy name  q quit"
+KEYS_HELP = "1-9/Tab one device  0 all  c copy name  q quit"
 _COLOURS = {Health.OK: "32", Health.STALE: "33", Health.OFFLINE: "90", Health.FAULT: "31"}
 
 
@@ -118,6 +118,9 @@ class Monitor:
         if key in ("q", "Q", "\x03"):
             return False
         devices = self.devices()
+        if key == "\t" and devices:  # the next device, then all of them again
+            at = devices.index(self.device_filter) + 1 if self.device_filter else 0
+            key = str(at + 1) if at < len(devices) and at < 9 else "0"
         if key == "0":
             self.device_filter = ""
             self.message = "showing every device"
@@ -250,7 +253,8 @@ def run_monitor(
     view = Monitor(daemon)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    interactive = out.isatty() and not once
+    once = once or not out.isatty()  # a pipe gets one plain snapshot, not a screen
+    interactive = not once
     end = math.inf if duration is None else time.monotonic() + duration
     if once and duration is None:
         end = time.monotonic() + 1.0

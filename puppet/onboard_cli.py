@@ -28,8 +28,8 @@ def register(subparsers: Any) -> None:
         "monitor",
         help="every channel of every device live: bar, value, rate, health",
         description="A live view of every channel (like jstest/evtest for all device "
-        "families): the channel that moved last is highlighted. Keys: 1-9 show one device, "
-        "0 all, c copies the highlighted channel's name, q quits.",
+        "families): the channel that moved last is highlighted. Keys: 1-9 or Tab show one "
+        "device, 0 all, c copies the highlighted channel's name, q quits. Piped: one snapshot.",
     )
     p.add_argument("config", nargs="?", help="config file (default: the built-in demo)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
@@ -49,12 +49,21 @@ def cmd_init(args: argparse.Namespace) -> int:
     if target.exists() and not args.force:
         print(f"puppet init: {target} exists; --force overwrites it", file=sys.stderr)
         return 2
+    if args.character and not Path(args.character).is_file():
+        print(f"puppet init: no character file {args.character}", file=sys.stderr)
+        return 2
+    if directory.exists() and not directory.is_dir():
+        print(f"puppet init: {directory} is not a folder", file=sys.stderr)
+        return 2
     found, report, specs = detect(args)
     try:
         path, plan, rig_what = write_starter(directory, found, specs, args.character, args.force)
     except ConfigError as exc:
         print(f"puppet init: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a read-only folder, a full disk: nothing half-written is left
+        print(f"puppet init: cannot write {target}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
     n_live = sum(1 for chans in plan.channels.values() for c in chans)
     print(f"detected:\n{report}")
     print(f"wrote {path}: {len(plan.devices)} devices, {n_live} channels, rig: {rig_what}")

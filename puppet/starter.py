@@ -415,13 +415,12 @@ def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockS
     skeleton = from_dict({"rig": rig}, probe_source).skeleton()
     doc = build_document(plan, rig, rig_targets(skeleton))
     tmp = directory / f".{CONFIG_NAME}.tmp"
-    tmp.write_text(tomlkit.dumps(doc), encoding="utf-8")
     try:
+        tmp.write_text(tomlkit.dumps(doc), encoding="utf-8")
         load(tmp)  # never leave a config `puppet check` would refuse
-    except ConfigError:
-        tmp.unlink()
-        raise
-    tmp.replace(target)
+        tmp.replace(target)
+    finally:  # refused, Ctrl-C, a full disk: no half-written file left behind
+        tmp.unlink(missing_ok=True)
     return target, plan, rig_what
 
 

@@ -419,11 +419,12 @@ class HidDriver(DriverBase):
                 continue
             try:
                 infos = load_backend(backend_name).enumerate()
-            except (DriverError, OSError) as exc:
-                if backend_name != "hid":
-                    found.append(
-                        Found("hid", backend_name, backend_name, ok=False, hints=[str(exc)])
+            except (DriverError, OSError) as exc:  # no hidapi: say so, installing it is the fix
+                found.append(
+                    Found(
+                        "hid", "HID backend unavailable", backend_name, ok=False, hints=[str(exc)]
                     )
+                )
                 continue
             for info in infos:
                 if (info.get("usage_page"), info.get("usage")) not in CONTROLLER_USAGES:
@@ -444,8 +445,8 @@ def _found(info: dict[str, Any], backend: str) -> Found:
     profile = find_profile("auto", vid, pid)
     hints: list[str] = []
     ok = True
-    node = path if path.startswith("/dev/") else ""
-    if node and sys.platform.startswith("linux"):
+    node = path if os.path.isabs(path) else ""  # hidraw's paths are nodes; libusb's are not
+    if node and os.path.exists(node) and sys.platform.startswith("linux"):
         if not os.access(node, os.R_OK | os.W_OK):
             ok = False
             hints.append(f"no permission on {node}: {UDEV_HINT}")

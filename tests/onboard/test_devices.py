@@ -164,3 +164,43 @@ def test_parse_pings_finds_every_reply_among_noise(ids: list[int], noise: bytes)
 
 def test_ids_spec() -> None:
     assert dxl._ids_spec([1, 2, 3, 7, 9, 10]) == "1-3,7,9-10"
+
+
+def test_hid_finding_says_when_the_node_is_not_readable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from puppet.drivers.hid import driver as hid
+
+    node = tmp_path / "hidraw9"
+    node.write_bytes(b"")
+    info = {
+        "path": str(node).encode(), "vendor_id": 0x054C, "product_id": 0x09CC,
+        "serial_number": "AB", "product_string": "Wireless Controller",
+        "usage_page": 1, "usage": 5,
+    }  # fmt: skip
+    found = hid._found(info, "hid")
+    assert found.options == {"vid": 0x054C, "pid": 0x09CC, "serial": "AB"}
+    assert found.details["profile"] == "ds4"
+    monkeypatch.setattr(hid.os, "access", lambda path, mode: False)  # as a user without the rule
+    found = hid._found(info, "hid")
+    assert not found.ok and "sudo cp configs/70-puppet-hid.rules" in found.hints[0]
+
+
+def test_udev_rule_is_looked_for_in_udevs_folders(tmp_path: Path) -> None:
+    from puppet.drivers.hid.driver import udev_rule_installed
+
+    assert not udev_rule_installed([str(tmp_path)])
+    (tmp_path / "70-puppet-hid.rules").write_text("")
+    assert udev_rule_installed([str(tmp_path)])
+
+
+def test_a_missing_hid_library_is_a_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    from puppet.drivers.hid import driver as hid
+    from puppet.errors import DriverError
+
+    def missing(name: str) -> None:
+        raise DriverError("hidapi is not installed (pip install hidapi)")
+
+    monkeypatch.setattr(hid, "load_backend", missing)
+    (found,) = hid.HidDriver.discover(Scope())
+    assert not found.ok and "pip install hidapi" in found.hints[0]

@@ -127,3 +127,60 @@ def test_bar_and_osc52() -> None:
     assert bar(1.0, 0.0, 1.0, 4) == "···█"
     assert bar(5.0, 0.0, float("inf"), 3) == "   "
     assert osc52("a/b") == "\x1b]52;c;YS9i\x07"
+
+
+class _FakeDaemon:
+    """Just what the view reads: a channel table, the config's devices, statuses."""
+
+    def __init__(self) -> None:
+        from types import SimpleNamespace
+
+        from puppet.channels import ChannelTable
+        from puppet.clock import MONOTONIC
+        from puppet.types import ChannelSpec
+
+        self.channels = ChannelTable()
+        for cid in ("pad0/x", "pad0/y", "imu/ax"):
+            self.channels.declare(ChannelSpec(cid, minimum=-1.0, maximum=1.0))
+        self.config = SimpleNamespace(
+            devices=[SimpleNamespace(name="pad0"), SimpleNamespace(name="imu")],
+            source=Path("fake.toml"),
+        )
+        self.devices: list[object] = []
+        self.pumps: list[object] = []
+        self.clock = MONOTONIC
+
+    def set(self, cid: str, value: float, t: float) -> None:
+        from puppet.types import Sample
+
+        self.channels.update(Sample(cid, value, t, t))
+
+
+def test_noise_does_not_steal_the_highlight_from_a_wiggle() -> None:
+    from puppet.monitor import Monitor
+
+    d = _FakeDaemon()
+    view = Monitor(d)
+    t = 0.0
+    for k in range(50):
+        t = k * 0.02
+        d.set("imu/ax", 0.01 * (-1) ** k, t)  # jitter of 1 % of the range
+        d.set("pad0/y", 0.3 if k == 25 else 0.0, t)  # one wiggle
+        d.set("pad0/x", 0.0, t)
+        view.update(t)
+    assert view.last_moved == "pad0/y"
+    screen = view.screen(now=t)
+    assert "\x1b[7m▶ pad0/y" in screen and "last moved: pad0/y" in screen
+
+
+def test_tab_walks_the_devices_then_all() -> None:
+    from puppet.monitor import Monitor
+
+    d = _FakeDaemon()
+    view = Monitor(d)
+    for want in ("pad0", "imu", ""):
+        assert view.handle_key("\t")
+        assert view.device_filter == want
+    assert not view.handle_key("q")
+    view.handle_key("c")
+    assert "nothing moved yet" in view.message
