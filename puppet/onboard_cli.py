@@ -67,6 +67,8 @@ def cmd_init(args: argparse.Namespace) -> int:
     n_live = sum(1 for chans in plan.channels.values() for c in chans)
     print(f"detected:\n{report}")
     print(f"wrote {path}: {len(plan.devices)} devices, {n_live} channels, rig: {rig_what}")
+    for line in plan.skipped:
+        print(f"  left out: {line}")
     if not plan.devices:
         print("  no usable device found: the config has none yet (see the hints above)")
     print(f"next: puppet monitor {path}   then   puppet run {path}")

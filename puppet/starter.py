@@ -94,6 +94,7 @@ class Plan:
     devices: list[tuple[str, Found]] = field(default_factory=list)
     mocks: list[MockSpec] = field(default_factory=list)
     channels: dict[str, list[ChannelSeen]] = field(default_factory=dict)  # device → channels
+    skipped: list[str] = field(default_factory=list)  # devices left out, and why
 
 
 def name_devices(found: Sequence[Found]) -> list[tuple[str, Found]]:
@@ -393,6 +394,22 @@ def rig_for(directory: Path, character: str | None, force: bool) -> tuple[dict[s
     return {"file": RIG_NAME}, f"the demo rig ({RIG_NAME})"
 
 
+def _loadable(
+    plan: Plan, rig: dict[str, Any], source: Path
+) -> tuple[list[tuple[str, Found]], list[str]]:
+    """The devices whose options the loader accepts, alone; the others named, with why."""
+    keep, skipped = [], []
+    for name, f in plan.devices:
+        one = Plan(devices=[(name, f)], mocks=mocks_for([(name, f)], plan.mocks))
+        try:
+            from_dict({**_devices_data(one), "rig": rig}, source)
+        except ConfigError as exc:
+            skipped.append(f"{name} ({f.name} at {f.address}): {exc}")
+            continue
+        keep.append((name, f))
+    return keep, skipped
+
+
 def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockSpec],
                   character: str | None = None, force: bool = False,
                   probe_s: float = PROBE_S) -> tuple[Path, Plan, str]:  # fmt: skip
@@ -406,10 +423,11 @@ def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockS
     plan = Plan(devices=name_devices(found))
     plan.mocks = mocks_for(plan.devices, specs)
     rig, rig_what = rig_for(directory, character, force)
+    probe_source = directory / f".{CONFIG_NAME}.probe"
+    plan.devices, plan.skipped = _loadable(plan, rig, probe_source)
     data = _devices_data(plan)
     data["rig"] = rig
     data["daemon"] = {"status": "off", "priority": "normal"}
-    probe_source = directory / f".{CONFIG_NAME}.probe"
     if plan.devices:
         plan.channels = listen_channels(data, probe_source, probe_s)
     skeleton = from_dict({"rig": rig}, probe_source).skeleton()

@@ -116,6 +116,7 @@ def probe(port: str, listen_s: float, info: dict[str, object]) -> Found | None:
             options=options,
             details={"baud": baud, **fmt, **{k: v for k, v in info.items() if k != "port"}},
             hints=hints,
+            ok=fmt["protocol"] != "binary",  # usable once its fields are described
         )
     return Found(
         "serial",

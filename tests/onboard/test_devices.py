@@ -122,19 +122,25 @@ def test_a_silent_port_gets_only_pings() -> None:
     assert data == ping * len(dxl.BAUDS)
 
 
-def test_serial_probe_recognises_keyvalue_board() -> None:
+@pytest.mark.parametrize(
+    ("protocol", "fields", "ok"),
+    [("keyvalue", ["t", "p0", "p1", "p2"], True), ("binary", None, False)],
+)
+def test_serial_probe_recognises_each_board_format(
+    protocol: str, fields: list[str] | None, ok: bool
+) -> None:
+    from puppet.drivers.serial_board.driver import SerialBoardDriver
     from puppet.mocks.serial_board.server import SerialBoardMock, SerialMockOptions
 
-    mock = SerialBoardMock("kv", SerialMockOptions(protocol="keyvalue", pots=3))
+    mock = SerialBoardMock("b", SerialMockOptions(protocol=protocol, pots=3))  # type: ignore[arg-type]
     link = mock.start()
     try:
-        from puppet.drivers.serial_board.driver import SerialBoardDriver
-
         found = SerialBoardDriver.discover(Scope(serial_ports=[link], system=False, listen_s=0.5))
     finally:
         mock.stop()
-    assert len(found) == 1 and found[0].options["protocol"] == "keyvalue"
-    assert found[0].options["fields"] == ["t", "p0", "p1", "p2"]
+    assert len(found) == 1 and found[0].details["protocol"] == protocol
+    assert found[0].options.get("fields") == fields
+    assert found[0].ok is ok  # binary needs its fields described before a config can use it
 
 
 def test_recognise_csv_and_keyvalue_lines() -> None:
@@ -181,7 +187,7 @@ def test_hid_finding_says_when_the_node_is_not_readable(
     found = hid._found(info, "hid")
     assert found.options == {"vid": 0x054C, "pid": 0x09CC, "serial": "AB"}
     assert found.details["profile"] == "ds4"
-    monkeypatch.setattr(hid.os, "access", lambda path, mode: False)  # as a user without the rule
+    monkeypatch.setattr(os, "access", lambda path, mode: False)  # as a user without the rule
     found = hid._found(info, "hid")
     assert not found.ok and "sudo cp configs/70-puppet-hid.rules" in found.hints[0]
 
