@@ -76,7 +76,7 @@ def probe(port: str, info: dict[str, object], bauds: tuple[int, ...] = BAUDS) ->
     buses: dict[int, dict[int, tuple[int, int]]] = {}
     for baud in bauds:
         try:
-            ser = serial.serial_for_url(port, baudrate=baud, timeout=LISTEN_S)
+            ser = serial.serial_for_url(port, baudrate=baud, timeout=LISTEN_S, exclusive=True)
         except (serial.SerialException, OSError, ValueError):
             continue  # a baud the adapter cannot do, or the port is busy/gone
         try:

@@ -10,6 +10,7 @@ nobody knows is reported and claimed, so nothing writes to it.
 
 from __future__ import annotations
 
+import errno
 import itertools
 import math
 import re
@@ -72,7 +73,8 @@ def listen(port: str, baud: int, listen_s: float) -> bytes:
     """What the port sends within ``listen_s`` (stops early once a format is clear)."""
     import serial
 
-    ser = serial.serial_for_url(port, baudrate=baud, timeout=0.05)
+    # exclusive: a port another probe (or a running puppet) holds is left alone
+    ser = serial.serial_for_url(port, baudrate=baud, timeout=0.05, exclusive=True)
     try:
         data = bytearray()
         end = time.monotonic() + listen_s
@@ -91,7 +93,13 @@ def probe(port: str, listen_s: float, info: dict[str, object]) -> Found | None:
     for baud in BAUDS:
         try:
             data = listen(port, baud, listen_s if baud == BAUDS[0] else min(listen_s, 0.3))
-        except Exception:  # a port we may not open or that vanished: not a board
+        except Exception as exc:  # a port we may not open or that vanished: not a board
+            if getattr(exc, "errno", None) == errno.EACCES or "ermission denied" in str(exc):
+                return Found(
+                    "serial", str(info.get("product") or "serial port"), port, ok=False,
+                    hints=[f"no permission to open {port}: `sudo usermod -aG dialout $USER`, "
+                           "then log out and in again"],
+                )  # fmt: skip
             return None
         if not data:
             return None  # silent: maybe a bus that answers questions (Dynamixel)

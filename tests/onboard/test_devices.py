@@ -210,3 +210,18 @@ def test_a_missing_hid_library_is_a_hint(monkeypatch: pytest.MonkeyPatch) -> Non
     monkeypatch.setattr(hid, "load_backend", missing)
     (found,) = hid.HidDriver.discover(Scope())
     assert not found.ok and "pip install hidapi" in found.hints[0]
+
+
+def test_a_port_without_permission_says_dialout(monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+
+    import serial
+
+    from puppet.drivers.serial_board import probe as board
+
+    def denied(port: str, baud: int, listen_s: float) -> bytes:
+        raise serial.SerialException(errno.EACCES, f"could not open port {port}: Permission denied")
+
+    monkeypatch.setattr(board, "listen", denied)
+    found = board.probe("/dev/ttyUSB7", 0.1, {})
+    assert found is not None and not found.ok and "dialout" in found.hints[0]
