@@ -3,7 +3,9 @@
 The daemon runs as for ``puppet run`` (mocks, pumps, the loop); this view only
 reads its channel table and device statuses. A channel *moves* when it leaves
 a band around where it last moved to (3 % of its range), so sensor noise does
-not steal the highlight from the stick a person is wiggling.
+not count; the highlight goes to the channel that last *started* moving after
+a rest, so a counter or a sensor that never stops does not steal it from the
+stick a person has just grabbed.
 
 Keys: ``1``–``9`` (or Tab, in turn) show one device, ``0`` all of them, ``c`` copies the
 highlighted channel's name (printed, and sent to the terminal's clipboard
@@ -28,7 +30,8 @@ from typing import Any, TextIO
 from puppet.types import Health
 
 MOVE_SHARE = 0.03  # of a channel's range: smaller changes are noise
-RATE_WINDOW_S = 1.0
+REST_S = 0.3  # still this long, then moving again: the highlight goes to it
+RATE_WINDOW_S = 0.5
 KEYS_HELP = "1-9/Tab one device  0 all  c copy name  q quit"
 _COLOURS = {Health.OK: "32", Health.STALE: "33", Health.OFFLINE: "90", Health.FAULT: "31"}
 
@@ -104,8 +107,9 @@ class Monitor:
             band = MOVE_SHARE * span if span > 0 else max(1e-3, 0.05 * abs(t.ref))
             if math.isfinite(v) and (not math.isfinite(t.ref) or abs(v - t.ref) > band):
                 if math.isfinite(t.ref):
+                    if now - t.moved_at > REST_S:  # it *started* moving: a hand on it
+                        self.last_moved = cid
                     t.moved_at = now
-                    self.last_moved = cid
                 t.ref = v
             t0, c0 = t.count_at
             if now - t0 >= RATE_WINDOW_S:

@@ -184,3 +184,19 @@ def test_tab_walks_the_devices_then_all() -> None:
     assert not view.handle_key("q")
     view.handle_key("c")
     assert "nothing moved yet" in view.message
+
+
+def test_a_channel_that_never_stops_does_not_keep_the_highlight() -> None:
+    from puppet.monitor import Monitor
+
+    d = _FakeDaemon()
+    view = Monitor(d)
+    t = 0.0
+    for k in range(100):
+        t = k * 0.02
+        d.set("imu/ax", -1.0 + 0.02 * k, t)  # a ramp that never rests (a counter, a drift)
+        d.set("pad0/x", 0.5 if 60 <= k < 70 else 0.0, t)  # grabbed once, after a rest
+        view.update(t)
+        if k == 40:
+            assert view.last_moved == "imu/ax"
+    assert view.last_moved == "pad0/x"
