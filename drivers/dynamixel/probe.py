@@ -23,9 +23,20 @@ QUIET_S = 0.02  # a pause this long after a reply ends the scan
 MAX_S = 0.5
 
 
+# Model numbers a PING reports (ROBOTIS e-Manual), for naming what was found; the
+# driver reads the control tables of drivers/dynamixel/models.py only.
+MODEL_NAMES: dict[int, str] = {
+    30: "MX-28(2.0)", 311: "MX-64(2.0)", 321: "MX-106(2.0)", 350: "XL-320",
+    1000: "XH430-W210", 1010: "XH430-W350", 1020: "XM430-W350", 1030: "XM430-W210",
+    1060: "XL430-W250", 1070: "XC430-W150", 1080: "XC430-W240", 1090: "2XL430-W250",
+    1100: "XH540-W270", 1110: "XH540-W150", 1120: "XM540-W270", 1130: "XM540-W150",
+    1190: "XL330-M077", 1200: "XL330-M288",
+}  # fmt: skip
+
+
 def model_name(number: int) -> str:
     m = BY_NUMBER.get(number)
-    return m.name if m is not None else f"model {number}"
+    return m.name if m is not None else MODEL_NAMES.get(number, f"model {number}")
 
 
 def parse_pings(data: bytes) -> dict[int, tuple[int, int]]:
@@ -100,6 +111,13 @@ def probe(port: str, info: dict[str, object], bauds: tuple[int, ...] = BAUDS) ->
             "servos answer at several baud rates: "
             + "; ".join(f"{b}: IDs {sorted(s)}" for b, s in sorted(buses.items()))
             + " (one bus needs one rate: set Baud Rate with Dynamixel Wizard)"
+        )
+    unknown = sorted({model_name(m) for m, _ in servos.values() if m not in BY_NUMBER})
+    if unknown:
+        hints.append(
+            f"the driver has no control table for {', '.join(unknown)} (it knows "
+            + ", ".join(sorted(m.name for m in BY_NUMBER.values()))
+            + "): positions may read wrong"
         )
     if port.startswith("/dev/tty"):
         hints.append("no /dev/serial/by-id link: the ttyUSB number may change on re-plug")

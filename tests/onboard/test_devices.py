@@ -225,3 +225,19 @@ def test_a_port_without_permission_says_dialout(monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(board, "listen", denied)
     found = board.probe("/dev/ttyUSB7", 0.1, {})
     assert found is not None and not found.ok and "dialout" in found.hints[0]
+
+
+def test_a_bus_at_the_factory_baud_is_found_with_its_model() -> None:
+    from puppet.mocks.dynamixel.server import BusMockOptions, DynamixelBusMock
+
+    mock = DynamixelBusMock(
+        "dx", BusMockOptions(ids="4", baud=57600, model="XL-320", check_baud=True)
+    )
+    link = mock.start()
+    try:
+        found = dxl.probe(link, {})
+    finally:
+        mock.stop()
+    assert found is not None and found.details["ids"] == [4] and found.details["baud"] == 57600
+    assert found.details["models"] == {"4": "XL-320"} and not found.hints
+    assert dxl.model_name(1200) == "XL330-M288" and dxl.model_name(7) == "model 7"
