@@ -32,6 +32,22 @@ def _number(text: bytes) -> float | None:
     return v if math.isfinite(v) else None
 
 
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _header(lines: list[bytes], width: int) -> list[str] | None:
+    """The last line of ``width`` distinct identifiers (``t,pot0,pot1``), if any."""
+    for ln in reversed(lines):
+        cells = [c.strip().decode(errors="replace") for c in ln.split(b",")]
+        if (
+            len(cells) == width
+            and len(set(cells)) == width
+            and all(_NAME.fullmatch(c) for c in cells)
+        ):
+            return cells
+    return None
+
+
 def recognise(data: bytes) -> dict[str, Any] | None:
     """The format of a byte stream: ``{"protocol": …, "fields": […], "lines": n}`` or None.
 
@@ -57,9 +73,15 @@ def recognise(data: bytes) -> dict[str, Any] | None:
             first = [r[0] for r in rows]
             clock = width > 1 and all(b > a for a, b in itertools.pairwise(first))
             names = (["t"] if clock else []) + [f"p{i}" for i in range(width - clock)]
+            header = _header(lines, width)
+            if header is not None:  # the sketch printed its column names: use them
+                names = header
             lo = [min(r[k] for r in rows) for k in range(width)]
             hi = [max(r[k] for r in rows) for k in range(width)]
-            return {"protocol": "csv", "fields": names, "lines": len(rows), "min": lo, "max": hi}
+            return {
+                "protocol": "csv", "fields": names, "lines": len(rows), "min": lo, "max": hi,
+                "clock": names[0] if clock else "",
+            }  # fmt: skip
     if len(kv_keys) >= MIN_LINES:
         keys = max(set(kv_keys), key=kv_keys.count)
         if kv_keys.count(keys) >= MIN_LINES:
@@ -110,8 +132,8 @@ def probe(port: str, listen_s: float, info: dict[str, object]) -> Found | None:
         options: dict[str, object] = {"port": port, "baudrate": baud, "protocol": fmt["protocol"]}
         if fmt["fields"]:
             options["fields"] = fmt["fields"]
-        if fmt["protocol"] == "csv" and "t" not in fmt["fields"]:
-            options["time_field"] = ""  # no board clock column
+        if fmt["protocol"] == "csv" and fmt.get("clock") != "t":
+            options["time_field"] = fmt.get("clock", "")  # "": no board clock column
         hints = []
         if fmt["protocol"] == "binary":
             hints.append(

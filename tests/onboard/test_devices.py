@@ -147,7 +147,7 @@ def test_recognise_csv_and_keyvalue_lines() -> None:
     csv = b"partial\r\n" + b"".join(b"%d,%d,%d\r\n" % (i * 10, 500 + i, 7) for i in range(5))
     assert recognise(csv) == {
         "protocol": "csv", "fields": ["t", "p0", "p1"], "lines": 5,
-        "min": [0.0, 500.0, 7.0], "max": [40.0, 504.0, 7.0],
+        "min": [0.0, 500.0, 7.0], "max": [40.0, 504.0, 7.0], "clock": "t",
     }  # fmt: skip
     kv = b"x\n" + b"a0=1 a1=2\n" * 4
     assert recognise(kv)["protocol"] == "keyvalue"  # type: ignore[index]
@@ -241,3 +241,8 @@ def test_a_bus_at_the_factory_baud_is_found_with_its_model() -> None:
     assert found is not None and found.details["ids"] == [4] and found.details["baud"] == 57600
     assert found.details["models"] == {"4": "XL-320"} and not found.hints
     assert dxl.model_name(1200) == "XL330-M288" and dxl.model_name(7) == "model 7"
+
+
+def test_a_csv_header_names_the_fields() -> None:
+    data = b"booting\r\nms,jaw,brow\r\n" + b"".join(b"%d,%d,%d\r\n" % (i, i, 3) for i in range(4))
+    assert recognise(data)["fields"] == ["ms", "jaw", "brow"]  # type: ignore[index]
