@@ -24,9 +24,10 @@ from tomlkit.items import AoT, Table
 
 from puppet.config.loader import default_config_path, from_dict, load
 from puppet.daemon import Daemon
-from puppet.discover import MOCKS, MockSpec
+from puppet.discover import MockSpec
 from puppet.driver import Found
 from puppet.errors import ConfigError
+from puppet.rig.skeleton import DofKind
 from puppet.types import Sample
 
 CONFIG_NAME = "puppet.toml"
@@ -184,9 +185,9 @@ def rig_targets(skeleton: Any) -> list[tuple[str, float, float]]:
             continue
         if i not in picked:
             picked.append(i)
-    rotational = [
-        i for i in range(len(dofs)) if i not in picked and not dofs[i].endswith(("tx", "ty", "tz"))
-    ]
+    turns = [i for i in range(len(dofs)) if skeleton.dof_kind[i] != DofKind.TRANSLATION]
+    picked = [i for i in picked if i in turns]  # metres are no place for a stick's degrees
+    rotational = [i for i in turns if i not in picked]
     out = []
     for i in picked + rotational:
         lo, hi = float(lower[i]), float(upper[i])
@@ -440,6 +441,3 @@ def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockS
     finally:  # refused, Ctrl-C, a full disk: no half-written file left behind
         tmp.unlink(missing_ok=True)
     return target, plan, rig_what
-
-
-__all__ = ["MOCKS", "write_starter"]
