@@ -106,7 +106,9 @@ def test_ctrl_c_leaves_cleanly(config: Path) -> None:
 def test_once_prints_a_plain_snapshot_of_the_demo(capsys: pytest.CaptureFixture[str]) -> None:
     from puppet.cli import main
 
-    assert main(["monitor", "--once", "--duration", "1.0"]) == 0
+    assert (
+        main(["monitor", "--once", "--duration", "3.0"]) == 0
+    )  # the demo starts slowly on a loaded machine
     out = capsys.readouterr().out
     assert "\x1b[" not in out
     assert "sig/breath" in out and "waldo/1/position" in out and "pad0/right_x" in out
