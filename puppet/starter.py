@@ -369,7 +369,7 @@ def _bindings(plan: Plan, targets: Sequence[tuple[str, float, float]]) -> tuple[
 # -- the command ---------------------------------------------------------------
 
 
-def rig_for(directory: Path, character: str | None, force: bool) -> tuple[dict[str, Any], str]:
+def rig_for(directory: Path, character: str | None) -> tuple[dict[str, Any], str]:
     """The ``[rig]`` table, and a line saying what it is. Without a character: the demo's
     skeleton copied beside the config (so the folder is self-contained)."""
     if character:
@@ -384,7 +384,7 @@ def rig_for(directory: Path, character: str | None, force: bool) -> tuple[dict[s
             rel = str(path)
         return {"file": rel}, f"character {rel}"
     rig_path = directory / RIG_NAME
-    if not rig_path.exists() or force:
+    if not rig_path.exists():  # kept even with --force: it may hold the user's own joints
         demo = tomlkit.parse(default_config_path().read_text(encoding="utf-8"))
         out = tomlkit.document()
         out.add(
@@ -423,7 +423,7 @@ def write_starter(directory: Path, found: Sequence[Found], specs: Sequence[MockS
     directory.mkdir(parents=True, exist_ok=True)
     plan = Plan(devices=name_devices(found))
     plan.mocks = mocks_for(plan.devices, specs)
-    rig, rig_what = rig_for(directory, character, force)
+    rig, rig_what = rig_for(directory, character)
     probe_source = directory / f".{CONFIG_NAME}.probe"
     plan.devices, plan.skipped = _loadable(plan, rig, probe_source)
     data = _devices_data(plan)
