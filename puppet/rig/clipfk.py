@@ -1,0 +1,116 @@
+"""Forward kinematics of a whole clip at once: ``q (frames, dofs)`` → world rotations and positions.
+
+:class:`puppet.rig.fk.ForwardKinematics` solves one pose per tick; offline
+work (retargeting, contact detection) wants every frame, so here each joint
+level is one stacked matmul over all frames. Same conventions: a joint's
+local transform is ``T(offset) · T(translation dofs) · R(rotation dofs)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from puppet.anim import rotbatch
+from puppet.rig.skeleton import DofKind, Skeleton
+
+Array = npt.NDArray[np.float64]
+
+
+class ClipKinematics:
+    """Precomputed per-skeleton tables for :meth:`local_rotations` and :meth:`world`."""
+
+    def __init__(self, skeleton: Skeleton) -> None:
+        self.skeleton = skeleton
+        n = skeleton.n_joints
+        # Rotation dofs by their position inside their joint (0, 1, 2): one Rodrigues
+        # call per position covers every joint.
+        rot_dofs: list[list[int]] = [[] for _ in range(n)]
+        trans_dofs: list[int] = []
+        for d in range(skeleton.n_dofs):
+            if skeleton.dof_kind[d] == DofKind.ROTATION:
+                rot_dofs[int(skeleton.dof_joint[d])].append(d)
+            else:
+                trans_dofs.append(d)
+        self.rot_dofs = tuple(tuple(r) for r in rot_dofs)
+        # Joints grouped by the signature of their rotation dofs: ((axis 0/1/2, sign), …)
+        # when every axis is ±x, ±y or ±z (a ball, a principal hinge); their matrices
+        # are written entry by entry over all frames (column mixing, no matmul).
+        # Joints with a general-axis hinge go through Rodrigues.
+        groups: dict[tuple[tuple[int, float], ...], list[int]] = {}
+        general: list[int] = []
+        for j in range(n):
+            sig = []
+            for d in rot_dofs[j]:
+                axis = skeleton.dof_axis[d]
+                nz = np.flatnonzero(axis)
+                if len(nz) != 1 or abs(axis[nz[0]]) != 1.0:
+                    break
+                sig.append((int(nz[0]), float(axis[nz[0]])))
+            else:
+                if sig:
+                    groups.setdefault(tuple(sig), []).append(j)
+                continue
+            general.append(j)
+        self._groups = [
+            (
+                np.array(js, dtype=np.intp),
+                np.array([rot_dofs[j] for j in js], dtype=np.intp),  # (k, len(sig))
+                sig,
+            )
+            for sig, js in groups.items()
+        ]
+        self._general = [
+            (j, np.array(rot_dofs[j], dtype=np.intp), skeleton.dof_axis[list(rot_dofs[j])])
+            for j in general
+        ]
+        self._trans = np.array(trans_dofs, dtype=np.intp)
+        self._trans_joint = skeleton.dof_joint[self._trans]
+        self._trans_axis = skeleton.dof_axis[self._trans]
+
+    def local_rotations(self, q: Array) -> Array:
+        """``(frames, joints, 3, 3)``: each joint's product of its rotation dofs."""
+        f, n = len(q), self.skeleton.n_joints
+        out = np.broadcast_to(np.eye(3), (f, n, 3, 3)).copy()
+        for joints, dofs, sig in self._groups:
+            theta = q[:, dofs]  # (frames, k, len(sig))
+            m: list[list[Any]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+            for i, (axis, sign) in enumerate(sig):
+                t = theta[..., i]
+                c, s = np.cos(t), np.sin(t) * sign
+                b, e = (axis + 1) % 3, (axis + 2) % 3
+                for row in m:  # M · R_axis: columns b and e mix
+                    rb, re = row[b], row[e]
+                    row[b] = rb * c + re * s
+                    row[e] = re * c - rb * s
+            out[:, joints] = np.stack(
+                [np.stack(np.broadcast_arrays(*row), -1) for row in m], -2
+            )
+        for j, dofs, axes in self._general:
+            r = rotbatch.axis_angle(axes[0], q[:, dofs[0]])
+            for d, axis in zip(dofs[1:], axes[1:]):
+                r = r @ rotbatch.axis_angle(axis, q[:, d])
+            out[:, j] = r
+        return out
+
+    def local_positions(self, q: Array) -> Array:
+        """``(frames, joints, 3)``: offsets plus translation dofs."""
+        out = np.broadcast_to(self.skeleton.offsets, (len(q), self.skeleton.n_joints, 3)).copy()
+        if len(self._trans):
+            moved = q[:, self._trans, None] * self._trans_axis  # (frames, n_trans, 3)
+            np.add.at(out, (slice(None), self._trans_joint), moved)
+        return out
+
+    def world(self, q: Array) -> tuple[Array, Array]:
+        """World rotations ``(frames, joints, 3, 3)`` and positions ``(frames, joints, 3)``."""
+        q = np.asarray(q, dtype=float).reshape(-1, self.skeleton.n_dofs)
+        rot = self.local_rotations(q)
+        pos = self.local_positions(q)
+        parents = self.skeleton.parents
+        for level in self.skeleton.levels[1:]:
+            up = parents[level]
+            pos[:, level] = pos[:, up] + (rot[:, up] @ pos[:, level, :, None])[..., 0]
+            rot[:, level] = rot[:, up] @ rot[:, level]
+        return rot, pos

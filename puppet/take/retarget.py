@@ -1,0 +1,341 @@
+"""Retargeting: motion of one skeleton onto another (proportions, rest pose, names, joint axes).
+
+Joints pair up through the humanoid bones both skeletons map
+(:mod:`puppet.take.bonemaps`). For each pair the transfer is in world space:
+
+* at rest (``rest_q``) each skeleton's bone has a world orientation ``S₀`` /
+  ``T₀`` and points at its mapped children. An alignment ``A`` turns the
+  source's rest bone onto the target's (its child directions by Kabsch; a bone
+  with one child by that direction and the body's forward axis; a leaf keeps
+  its parent's), so a T-pose source drives an A-pose target;
+* a source frame's world rotation ``S`` is the delta ``D = S·S₀⁻¹·A⁻¹`` from
+  that aligned rest, and the target bone's world rotation is ``D·T₀``: per
+  pair the constant ``C = S₀⁻¹·A⁻¹·T₀`` and ``T = S·C``;
+* parents first, each target joint's local rotation is its parent's actual
+  world rotation inverted times its wanted one, projected onto its dofs
+  (a ball: Euler angles in its order; a hinge: the twist about its axis;
+  limits clamp), so what a joint cannot do is not passed on to its children.
+  Unmapped target joints keep their rest values;
+* the hips' translation is the source's scaled by the ratio of hip heights
+  (the leg length), heights measured from each side's floor.
+
+Everything runs on whole clips at once (:mod:`puppet.rig.clipfk`,
+:mod:`puppet.anim.rotbatch`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from puppet.anim import rotbatch
+from puppet.errors import TakeError
+from puppet.humanoid import HUMAN_PARENT
+from puppet.rig.clipfk import ClipKinematics
+from puppet.rig.skeleton import DofKind, Skeleton
+
+Array = npt.NDArray[np.float64]
+
+FEET = ("LeftFoot", "RightFoot", "LeftToes", "RightToes")
+_SIDES = (("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm"),
+          ("LeftShoulder", "RightShoulder"), ("LeftFoot", "RightFoot"))  # fmt: skip
+_UP = np.array([0.0, 1.0, 0.0])
+
+
+class RetargetError(TakeError):
+    """The two skeletons cannot be paired (no common bones, a bad map)."""
+
+
+@dataclass(frozen=True)
+class Pair:
+    bone: str
+    source: int  # joint index in the source skeleton
+    target: int  # joint index in the target skeleton
+
+
+@dataclass
+class Result:
+    """A retargeted clip: target joint values and what happened on the way."""
+
+    q: Array  # (frames, target dofs)
+    rotations: Array  # target world rotations (frames, joints, 3, 3), as solved
+    positions: Array  # target world positions (frames, joints, 3)
+    clamped: int = 0  # dof samples that limits held
+    notes: list[str] = field(default_factory=list)
+
+
+class Retargeter:
+    """Precomputed rest alignment between two skeletons; :meth:`run` maps a clip."""
+
+    def __init__(
+        self,
+        source: Skeleton,
+        target: Skeleton,
+        source_map: Mapping[str, str],
+        target_map: Mapping[str, str],
+        *,
+        clamp: bool = True,
+    ) -> None:
+        self.source, self.target, self.clamp = source, target, clamp
+        for side, sk, m in (("source", source, source_map), ("target", target, target_map)):
+            for bone, joint in m.items():
+                if joint not in sk.index:
+                    raise RetargetError(f"{side} map: {bone} = {joint!r} is not a joint of the rig")
+        bones = [b for b in HUMAN_PARENT if b in source_map and b in target_map]
+        pairs = [Pair(b, source.index[source_map[b]], target.index[target_map[b]]) for b in bones]
+        if not pairs:
+            raise RetargetError(
+                "no humanoid bone is mapped on both skeletons "
+                f"(source maps {len(source_map)}, target {len(target_map)})"
+            )
+        used_t = [p.target for p in pairs]
+        if len(set(used_t)) != len(used_t):
+            raise RetargetError("the target map gives one joint to two bones")
+        self.pairs = sorted(pairs, key=lambda p: p.target)
+        self.by_bone = {p.bone: p for p in self.pairs}
+        self.source_fk = ClipKinematics(source)
+        self.target_fk = ClipKinematics(target)
+        s_rot, s_pos = self.source_fk.world(source.rest_q[None])
+        t_rot, t_pos = self.target_fk.world(target.rest_q[None])
+        self.source_rest = (s_rot[0], s_pos[0])
+        self.target_rest = (t_rot[0], t_pos[0])
+        self.target_rest_local = self.target_fk.local_rotations(target.rest_q[None])[0]
+        self.alignment = self._alignments()
+        const = np.empty((len(self.pairs), 3, 3))
+        for k, p in enumerate(self.pairs):
+            const[k] = s_rot[0, p.source].T @ self.alignment[k].T @ t_rot[0, p.target]
+        self.const = const
+        self._plan()
+
+    # ------------------------------------------------------------------ rest alignment
+
+    def _body(self, pos: Array, joint_of: Mapping[str, int]) -> tuple[Array, Array]:
+        """(forward, up) of a skeleton at rest: left from paired sides, Y up."""
+        left = np.array([1.0, 0.0, 0.0])
+        for lb, rb in _SIDES:
+            if lb in joint_of and rb in joint_of:
+                v = pos[joint_of[lb]] - pos[joint_of[rb]]
+                v[1] = 0.0
+                if np.linalg.norm(v) > 1e-6:
+                    left = v / np.linalg.norm(v)
+                    break
+        return np.cross(left, _UP), _UP
+
+    def _alignments(self) -> Array:
+        s_pos, t_pos = self.source_rest[1], self.target_rest[1]
+        s_of = {p.bone: p.source for p in self.pairs}
+        t_of = {p.bone: p.target for p in self.pairs}
+        s_fwd, s_up = self._body(s_pos, s_of)
+        t_fwd, t_up = self._body(t_pos, t_of)
+        body = rotbatch.triad(t_fwd, t_up) @ rotbatch.triad(s_fwd, s_up).T
+        index = {p.bone: k for k, p in enumerate(self.pairs)}
+        out = np.empty((len(self.pairs), 3, 3))
+        # humanoid order is parents first, so a leaf's parent is aligned before it
+        for k, p in sorted(enumerate(self.pairs), key=lambda kp: _rank(kp[1].bone)):
+            kids = [c for c in self.pairs if _mapped_parent(c.bone, index) == p.bone]
+            src, dst = [], []
+            for c in kids:
+                ds = s_pos[c.source] - s_pos[p.source]
+                dt = t_pos[c.target] - t_pos[p.target]
+                if np.linalg.norm(ds) > 1e-6 and np.linalg.norm(dt) > 1e-6:
+                    src.append(ds / np.linalg.norm(ds))
+                    dst.append(dt / np.linalg.norm(dt))
+            if len(src) >= 2:
+                w = [1.0] * len(src) + [0.1]
+                out[k] = rotbatch.best_rotation([*src, s_fwd], [*dst, t_fwd], w)
+            elif len(src) == 1:
+                ds, dt = src[0], dst[0]
+                # the body axis least parallel to the bone on both sides fixes the twist
+                axes = [(s_fwd, t_fwd), (s_up, t_up), (np.cross(s_up, s_fwd), np.cross(t_up, t_fwd))]
+                sa, ta = min(axes, key=lambda st: max(abs(ds @ st[0]), abs(dt @ st[1])))
+                out[k] = rotbatch.triad(dt, ta) @ rotbatch.triad(ds, sa).T
+            else:
+                up = _mapped_parent(p.bone, index)
+                out[k] = out[index[up]] if up is not None else body
+        return out
+
+    # ------------------------------------------------------------------ the solve plan
+
+    def _plan(self) -> None:
+        tgt = self.target
+        pair_of = {p.target: k for k, p in enumerate(self.pairs)}
+        self._levels: list[dict[str, np.ndarray]] = []
+        rot_dofs = self.target_fk.rot_dofs
+        for level in tgt.levels:
+            mapped = np.array([j for j in level if j in pair_of], dtype=np.intp)
+            free = np.array([j for j in level if j not in pair_of], dtype=np.intp)
+            self._levels.append(
+                {
+                    "mapped": mapped,
+                    "pair": np.array([pair_of[j] for j in mapped], dtype=np.intp),
+                    "free": free,
+                }
+            )
+        # dof extraction groups: balls by Euler order, hinges with their axis
+        self._balls: dict[str, list[int]] = {}
+        self._hinges: list[int] = []
+        for j in range(tgt.n_joints):
+            dofs = rot_dofs[j]
+            if len(dofs) == 3:
+                order = "".join("xyz"[int(np.argmax(np.abs(tgt.dof_axis[d])))] for d in dofs)
+                self._balls.setdefault(order, []).append(j)
+            elif len(dofs) == 1:
+                self._hinges.append(j)
+        self._rot_dofs = rot_dofs
+        # root translation: the hips pair's translation dofs, solved by least squares
+        self._root: tuple[int, np.ndarray, Array] | None = None
+        hips = self.by_bone.get("Hips")
+        if hips is not None:
+            sl = tgt.dof_slices[hips.target]
+            trans = np.array(
+                [d for d in range(sl.start, sl.stop) if tgt.dof_kind[d] == DofKind.TRANSLATION],
+                dtype=np.intp,
+            )
+            if len(trans):
+                self._root = (hips.target, trans, np.linalg.pinv(tgt.dof_axis[trans].T))
+        self.height_ratio = self._height_ratio()
+
+    def _height_ratio(self) -> float:
+        s = _hip_height(self.source_rest[1], {p.bone: p.source for p in self.pairs})
+        t = _hip_height(self.target_rest[1], {p.bone: p.target for p in self.pairs})
+        if s is None or t is None or s < 1e-6:
+            return 1.0
+        return t / s
+
+    # ------------------------------------------------------------------ running
+
+    def run(self, q_source: Array) -> Result:
+        """Target joint values for source frames ``q_source (frames, source dofs)``."""
+        qs = np.asarray(q_source, dtype=float).reshape(-1, self.source.n_dofs)
+        f = len(qs)
+        tgt = self.target
+        s_rot, s_pos = self.source_fk.world(qs)
+        src_idx = np.array([p.source for p in self.pairs], dtype=np.intp)
+        wanted = s_rot[:, src_idx] @ self.const  # (frames, pairs, 3, 3)
+        q = np.broadcast_to(tgt.rest_q, (f, tgt.n_dofs)).copy()
+        rot = np.empty((f, tgt.n_joints, 3, 3))
+        pos = np.empty((f, tgt.n_joints, 3))
+        local_pos = self.target_fk.local_positions(q)
+        root_pos = self._root_positions(s_pos) if self._root is not None else None
+        clamped = 0
+        for depth, plan in enumerate(self._levels):
+            level = tgt.levels[depth]
+            up = tgt.parents[level]
+            if depth == 0:
+                parent_rot = np.broadcast_to(np.eye(3), (f, len(level), 3, 3))
+                parent_pos = np.zeros((f, len(level), 3))
+            else:
+                parent_rot, parent_pos = rot[:, up], pos[:, up]
+            where = {int(j): i for i, j in enumerate(level)}
+            mapped, free = plan["mapped"], plan["free"]
+            if len(free):
+                i_free = [where[int(j)] for j in free]
+                rot[:, free] = parent_rot[:, i_free] @ self.target_rest_local[free]
+            if len(mapped):
+                i_m = [where[int(j)] for j in mapped]
+                local = np.swapaxes(parent_rot[:, i_m], -1, -2) @ wanted[:, plan["pair"]]
+                actual, n_clamped = self._to_dofs(mapped, local, q)
+                clamped += n_clamped
+                rot[:, mapped] = parent_rot[:, i_m] @ actual
+            if root_pos is not None and self._root[0] in where:
+                self._solve_root(root_pos, parent_rot[:, where[self._root[0]]],
+                                 parent_pos[:, where[self._root[0]]], q, local_pos)  # fmt: skip
+            pos[:, level] = parent_pos + (parent_rot @ local_pos[:, level, :, None])[..., 0]
+        notes = []
+        if self.by_bone.get("Hips") is not None and self._root is None:
+            notes.append("the target's hips have no translation dofs: the root stays in place")
+        return Result(q, rot, pos, clamped, notes)
+
+    def _to_dofs(self, joints: np.ndarray, local: Array, q: Array) -> tuple[Array, int]:
+        """Write the dofs of ``joints`` from wanted local rotations; the rotations they make."""
+        tgt = self.target
+        actual = local.copy()
+        clamped = 0
+        for k, j in enumerate(joints):
+            dofs = list(self._rot_dofs[int(j)])
+            if len(dofs) == 3:
+                order = "".join("xyz"[int(np.argmax(np.abs(tgt.dof_axis[d])))] for d in dofs)
+                values = rotbatch.unwrap(rotbatch.euler_angles(local[:, k], order))
+            elif len(dofs) == 1:
+                values = rotbatch.unwrap(rotbatch.twist_angle(local[:, k], tgt.dof_axis[dofs[0]]))[
+                    :, None
+                ]
+            else:
+                actual[:, k] = np.eye(3)
+                continue
+            exact = len(dofs) == 3
+            if self.clamp:
+                lo, hi = tgt.lower[dofs], tgt.upper[dofs]
+                held = (values < lo) | (values > hi)
+                if held.any():
+                    clamped += int(held.sum())
+                    values = np.clip(values, lo, hi)
+                    exact = False
+            q[:, dofs] = values
+            if not exact:
+                r = rotbatch.axis_angle(tgt.dof_axis[dofs[0]], values[:, 0])
+                for i in range(1, len(dofs)):
+                    r = r @ rotbatch.axis_angle(tgt.dof_axis[dofs[i]], values[:, i])
+                actual[:, k] = r
+        return actual, clamped
+
+    def _root_positions(self, s_pos: Array) -> Array:
+        """World positions of the target hips: the source's, scaled about each floor."""
+        hips = self.by_bone["Hips"]
+        s_of = {p.bone: p.source for p in self.pairs}
+        t_of = {p.bone: p.target for p in self.pairs}
+        feet_s = [s_of[b] for b in FEET if b in s_of] or list(range(self.source.n_joints))
+        feet_t = [t_of[b] for b in FEET if b in t_of] or list(range(self.target.n_joints))
+        floor_s = float(np.min(s_pos[:, feet_s, 1]))
+        floor_t = float(np.min(self.target_rest[1][feet_t, 1]))
+        ratio = self.height_ratio
+        p = s_pos[:, hips.source]
+        rest_s, rest_t = self.source_rest[1][hips.source], self.target_rest[1][hips.target]
+        out = np.empty_like(p)
+        out[:, 0] = rest_t[0] + ratio * (p[:, 0] - rest_s[0])
+        out[:, 2] = rest_t[2] + ratio * (p[:, 2] - rest_s[2])
+        out[:, 1] = floor_t + ratio * (p[:, 1] - floor_s)
+        return out
+
+    def _solve_root(
+        self, world: Array, parent_rot: Array, parent_pos: Array, q: Array, local_pos: Array
+    ) -> None:
+        assert self._root is not None
+        joint, trans, pinv = self._root
+        inside = (np.swapaxes(parent_rot, -1, -2) @ (world - parent_pos)[..., None])[..., 0]
+        t = inside - self.target.offsets[joint]
+        q[:, trans] = t @ pinv.T
+        local_pos[:, joint] = self.target.offsets[joint] + (q[:, trans] @ self.target.dof_axis[trans])
+
+
+def _rank(bone: str) -> int:
+    depth, up = 0, HUMAN_PARENT.get(bone)
+    while up is not None:
+        depth, up = depth + 1, HUMAN_PARENT.get(up)
+    return depth
+
+
+def _mapped_parent(bone: str, mapped: Mapping[str, object]) -> str | None:
+    up = HUMAN_PARENT.get(bone)
+    while up is not None and up not in mapped:
+        up = HUMAN_PARENT.get(up)
+    return up
+
+
+def _hip_height(pos: Array, joint_of: Mapping[str, int]) -> float | None:
+    """Height of the hips above the feet at rest (else the legs' length)."""
+    if "Hips" not in joint_of:
+        return None
+    hips = pos[joint_of["Hips"]]
+    feet = [joint_of[b] for b in ("LeftFoot", "RightFoot") if b in joint_of]
+    if feet:
+        return float(hips[1] - np.mean(pos[feet, 1]))
+    for side in ("Left", "Right"):
+        chain = [f"{side}UpperLeg", f"{side}LowerLeg"]
+        if all(b in joint_of for b in chain):
+            a, b = pos[joint_of[chain[0]]], pos[joint_of[chain[1]]]
+            return float(2.0 * np.linalg.norm(a - b))
+    return None
