@@ -1,4 +1,4 @@
-"""``puppet take …``: info, import, export, reduce, recover, plot, resolve."""
+"""``puppet take …``: info, import, export, reduce, recover, plot, resolve, retarget."""
 
 from __future__ import annotations
 
@@ -96,6 +96,10 @@ def register(subparsers: Any) -> None:
     res.add_argument("--rate", type=positive, default=None, help="tick rate (default: the take's)")
     res.add_argument("--salvage", action="store_true", help=SALVAGE_HELP)
     res.set_defaults(func=_guard(cmd_resolve))
+
+    from puppet.take.retarget_cli import add_parser as add_retarget
+
+    add_retarget(sub, _guard)
 
 
 def _guard(fn: Any) -> Any:

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from puppet.errors import ConfigError, DamagedTake, PuppetError, TakeError
+from puppet.errors import BvhError, ConfigError, DamagedTake, PuppetError, TakeError
 
 
 def register(subparsers: Any) -> None:
@@ -53,6 +53,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--pre-roll", type=float, default=None, metavar="S", help="default 2")
     p.add_argument("--crossfade", type=float, default=None, metavar="S", help="default 0.25")
     p.add_argument("--record", type=Path, default=None, metavar="DIR", help="record the composite")
+    p.add_argument(
+        "--retarget",
+        type=Path,
+        default=None,
+        metavar="RIG",
+        help="play a take or BVH clip of another skeleton on RIG (a config or character file)",
+    )
+    from puppet.take.retarget_cli import add_options
+
+    add_options(p)
     p.set_defaults(func=cmd_play)
 
 
@@ -145,7 +155,7 @@ class PlayLine:
 def cmd_play(args: argparse.Namespace) -> int:
     try:
         return _play(args)
-    except (ConfigError, DamagedTake) as exc:  # bad input: exit 2
+    except (ConfigError, DamagedTake, BvhError) as exc:  # bad input: exit 2
         print(f"puppet play: {exc}", file=sys.stderr)
         return 2
     except (PuppetError, OSError) as exc:
@@ -174,11 +184,26 @@ def _play(args: argparse.Namespace) -> int:
                 str(args.config), "record.pass", "a [record.pass] section, or a TAKE", "none"
             )
         take = read_take(section.take)
+    elif args.retarget is not None:
+        from puppet.take.retarget_cli import retargeted_take
+
+        take, config = retargeted_take(args.take, args.retarget, args)
+        if args.config is not None:
+            from puppet.config import load
+
+            config = load(args.config)
+            section = config_pass(config)
     else:
         take = read_take(args.take)
         config = load_play_config(take.header, args.config)
         if args.config is not None:
             section = config_pass(config)
+    skeleton = config.skeleton()
+    if not any(d in skeleton.dof_index for d in take.dofs):
+        raise TakeError(
+            f"{take.path}: no dof of the take is in the live rig {config.rig.name!r} "
+            f"(another skeleton: play it with --retarget {args.config or 'CONFIG'})"
+        )
     arm = args.arm or (section.arm if section is not None else None)
     record_dir = args.record
     if record_dir is None and section is not None and section.record and not args.arm:

@@ -237,7 +237,7 @@ class Retargeter:
             if len(mapped):
                 i_m = [where[int(j)] for j in mapped]
                 local = np.swapaxes(parent_rot[:, i_m], -1, -2) @ wanted[:, plan["pair"]]
-                actual, n_clamped = self._to_dofs(mapped, local, q)
+                actual, n_clamped = self.to_dofs(mapped, local, q)
                 clamped += n_clamped
                 rot[:, mapped] = parent_rot[:, i_m] @ actual
             if root_pos is not None and self._root[0] in where:
@@ -249,8 +249,14 @@ class Retargeter:
             notes.append("the target's hips have no translation dofs: the root stays in place")
         return Result(q, rot, pos, clamped, notes)
 
-    def _to_dofs(self, joints: np.ndarray, local: Array, q: Array) -> tuple[Array, int]:
-        """Write the dofs of ``joints`` from wanted local rotations; the rotations they make."""
+    def to_dofs(
+        self, joints: np.ndarray, local: Array, q: Array, near: bool = False
+    ) -> tuple[Array, int]:
+        """Write the dofs of ``joints`` from wanted local rotations; the rotations they make.
+
+        Angles are unwrapped along the frames, or with ``near`` kept within π of
+        the values already in ``q`` (frames that need not be consecutive).
+        """
         tgt = self.target
         actual = local.copy()
         clamped = 0
@@ -258,14 +264,17 @@ class Retargeter:
             dofs = list(self._rot_dofs[int(j)])
             if len(dofs) == 3:
                 order = "".join("xyz"[int(np.argmax(np.abs(tgt.dof_axis[d])))] for d in dofs)
-                values = rotbatch.unwrap(rotbatch.euler_angles(local[:, k], order))
+                values = rotbatch.euler_angles(local[:, k], order)
             elif len(dofs) == 1:
-                values = rotbatch.unwrap(rotbatch.twist_angle(local[:, k], tgt.dof_axis[dofs[0]]))[
-                    :, None
-                ]
+                values = rotbatch.twist_angle(local[:, k], tgt.dof_axis[dofs[0]])[:, None]
             else:
                 actual[:, k] = np.eye(3)
                 continue
+            if near:
+                old = q[:, dofs]
+                values = old + (values - old + np.pi) % (2.0 * np.pi) - np.pi
+            else:
+                values = rotbatch.unwrap(values)
             exact = len(dofs) == 3
             if self.clamp:
                 lo, hi = tgt.lower[dofs], tgt.upper[dofs]

@@ -36,14 +36,15 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("config", ("puppet.config", "puppet.character.rig")),  # a character file as a rig config
     ("stages", ("puppet.mapping", "puppet.ik", "puppet.deform", "puppet.dynamics",
                 "puppet.view.config",
-                "puppet.view.camera", "puppet.view.interp", "puppet.view.mesh")),
+                "puppet.view.camera", "puppet.view.interp", "puppet.view.mesh",
+                "puppet.take.retarget_contacts")),  # contacts are kept by the IK
     ("sinks", ("puppet.sink",)),  # a sink is handed the built config and skeleton
     ("pipeline", ("puppet.pipeline",)),
     ("runtime", ("puppet.loop", "puppet.pump", "puppet.status", "puppet.outputs", "puppet.view",
                  "puppet.take.resolve", "puppet.take.recorder")),
     ("daemon", ("puppet.daemon",)),
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
-             "puppet.view.cli", "puppet.character.cli")),
+             "puppet.view.cli", "puppet.character.cli", "puppet.take.retarget_cli")),
 )  # fmt: skip
 ROOT_PACKAGE_LAYER = "base"  # puppet/__init__.py itself
 
