@@ -66,7 +66,8 @@ def euler_angles(m: npt.ArrayLike, order: str) -> Array:
     first angle is 0 and the last carries the rest. Use :func:`unwrap` for a
     sequence of frames.
     """
-    r = np.asarray(m, dtype=float)
+    m_in = np.asarray(m, dtype=float)
+    r = m_in.reshape(-1, 3, 3)
     i, j, k = (_AXIS[a] for a in order)
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
     rik = np.clip(sign * r[..., i, k], -1.0, 1.0)
@@ -80,7 +81,7 @@ def euler_angles(m: npt.ArrayLike, order: str) -> Array:
         k1, k2 = (k + 1) % 3, (k + 2) % 3
         a[locked] = 0.0
         c[locked] = np.arctan2(rest[..., k2, k1], rest[..., k1, k1])
-    return np.stack([a, b, c], axis=-1)
+    return np.stack([a, b, c], axis=-1).reshape((*m_in.shape[:-2], 3))
 
 
 def twist_angle(m: npt.ArrayLike, axis: npt.ArrayLike) -> Array:

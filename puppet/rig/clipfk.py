@@ -85,9 +85,7 @@ class ClipKinematics:
                     rb, re = row[b], row[e]
                     row[b] = rb * c + re * s
                     row[e] = re * c - rb * s
-            out[:, joints] = np.stack(
-                [np.stack(np.broadcast_arrays(*row), -1) for row in m], -2
-            )
+            out[:, joints] = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in m], -2)
         for j, dofs, axes in self._general:
             r = rotbatch.axis_angle(axes[0], q[:, dofs[0]])
             for d, axis in zip(dofs[1:], axes[1:]):
@@ -100,7 +98,8 @@ class ClipKinematics:
         out = np.broadcast_to(self.skeleton.offsets, (len(q), self.skeleton.n_joints, 3)).copy()
         if len(self._trans):
             moved = q[:, self._trans, None] * self._trans_axis  # (frames, n_trans, 3)
-            np.add.at(out, (slice(None), self._trans_joint), moved)
+            for k, j in enumerate(self._trans_joint):  # a joint may have several
+                out[:, j] += moved[:, k]
         return out
 
     def world(self, q: Array) -> tuple[Array, Array]:

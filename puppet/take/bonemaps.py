@@ -98,7 +98,7 @@ def preset_map(joint_names: Iterable[str], preset: str) -> dict[str, str]:
 def detect_preset(joint_names: Iterable[str]) -> tuple[str, dict[str, str]]:
     """The preset matching most joints (``("", {})`` when none matches two)."""
     names = list(joint_names)
-    best = ("", {})
+    best: tuple[str, dict[str, str]] = ("", {})
     for preset in BONE_PRESETS:
         found = preset_map(names, preset)
         if len(found) > len(best[1]):

@@ -99,7 +99,7 @@ def register(subparsers: Any) -> None:
 
     from puppet.take.retarget_cli import add_parser as add_retarget
 
-    add_retarget(sub, _guard)
+    add_retarget(sub, _guard, positive)
 
 
 def _guard(fn: Any) -> Any:

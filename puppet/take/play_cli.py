@@ -60,9 +60,10 @@ def register(subparsers: Any) -> None:
         metavar="RIG",
         help="play a take or BVH clip of another skeleton on RIG (a config or character file)",
     )
+    from puppet.take.cli import positive
     from puppet.take.retarget_cli import add_options
 
-    add_options(p)
+    add_options(p, positive)
     p.set_defaults(func=cmd_play)
 
 

@@ -149,7 +149,11 @@ class Retargeter:
             elif len(src) == 1:
                 ds, dt = src[0], dst[0]
                 # the body axis least parallel to the bone on both sides fixes the twist
-                axes = [(s_fwd, t_fwd), (s_up, t_up), (np.cross(s_up, s_fwd), np.cross(t_up, t_fwd))]
+                axes = [
+                    (s_fwd, t_fwd),
+                    (s_up, t_up),
+                    (np.cross(s_up, s_fwd), np.cross(t_up, t_fwd)),
+                ]
                 sa, ta = min(axes, key=lambda st: max(abs(ds @ st[0]), abs(dt @ st[1])))
                 out[k] = rotbatch.triad(dt, ta) @ rotbatch.triad(ds, sa).T
             else:
@@ -240,9 +244,11 @@ class Retargeter:
                 actual, n_clamped = self.to_dofs(mapped, local, q)
                 clamped += n_clamped
                 rot[:, mapped] = parent_rot[:, i_m] @ actual
-            if root_pos is not None and self._root[0] in where:
-                self._solve_root(root_pos, parent_rot[:, where[self._root[0]]],
-                                 parent_pos[:, where[self._root[0]]], q, local_pos)  # fmt: skip
+            if root_pos is not None and self._root is not None and self._root[0] in where:
+                i_root = where[self._root[0]]
+                self._solve_root(
+                    root_pos, parent_rot[:, i_root], parent_pos[:, i_root], q, local_pos
+                )
             pos[:, level] = parent_pos + (parent_rot @ local_pos[:, level, :, None])[..., 0]
         notes = []
         if self.by_bone.get("Hips") is not None and self._root is None:
@@ -317,7 +323,9 @@ class Retargeter:
         inside = (np.swapaxes(parent_rot, -1, -2) @ (world - parent_pos)[..., None])[..., 0]
         t = inside - self.target.offsets[joint]
         q[:, trans] = t @ pinv.T
-        local_pos[:, joint] = self.target.offsets[joint] + (q[:, trans] @ self.target.dof_axis[trans])
+        local_pos[:, joint] = self.target.offsets[joint] + (
+            q[:, trans] @ self.target.dof_axis[trans]
+        )
 
 
 def _rank(bone: str) -> int:

@@ -22,7 +22,8 @@ EPILOG = """example:
   puppet take retarget walk.mcap --to configs/characters/blockman.vrm --keep-contacts walk-bm.mcap"""
 
 
-def add_parser(sub: Any, guard: Any) -> None:
+def add_parser(sub: Any, guard: Any, positive: Any) -> None:
+    """``take retarget``; ``guard`` maps errors to exit codes, ``positive`` parses --scale."""
     ret = sub.add_parser(
         "retarget",
         help="apply a take or BVH clip to another rig (names, proportions, rest pose)",
@@ -32,14 +33,13 @@ def add_parser(sub: Any, guard: Any) -> None:
     ret.add_argument("clip", type=Path, help="a take (.mcap) or a BVH clip")
     ret.add_argument("out", type=Path, help="the retargeted take (.mcap)")
     ret.add_argument("--to", type=Path, required=True, metavar="RIG", help="config or character")
-    add_options(ret)
+    add_options(ret, positive)
     ret.add_argument("--json", action="store_true", help="print the summary as JSON")
     ret.set_defaults(func=guard(cmd_retarget))
 
 
-def add_options(p: Any) -> None:
+def add_options(p: Any, positive: Any) -> None:
     """Options shared with ``puppet play --retarget``."""
-    from puppet.take.cli import positive
     from puppet.take.retarget_config import PRESET_NAMES
 
     p.add_argument("--scale", type=positive, default=0.01, help="BVH: metres per unit (0.01: cm)")

@@ -80,7 +80,7 @@ def keep_contacts(
     r: Retargeter, result: Result, q_source: Array, times: Array
 ) -> tuple[Array, dict[str, Any]]:
     """The target joint values with contacts pinned, and a summary."""
-    s_rot, s_pos = r.source_fk.world(q_source)
+    _, s_pos = r.source_fk.world(q_source)
     q = result.q.copy()
     t_rot, t_pos = result.rotations, result.positions
     by = r.by_bone
