@@ -85,6 +85,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "dynamics": "puppet.benchmarks.dynamics:run",
         "interop": "puppet.benchmarks.interop:run",
         "character": "puppet.benchmarks.character:run",
+        "retarget": "puppet.benchmarks.retarget:run",
     },
 }
 

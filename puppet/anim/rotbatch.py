@@ -148,3 +148,77 @@ def angle_of(m: npt.ArrayLike) -> Array:
         [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1
     )
     return np.asarray(np.arctan2(0.5 * np.linalg.norm(v, axis=-1), np.clip(c, -1.0, 1.0)))
+
+
+# --------------------------------------------------------------------------- entries first
+# Stacks of many small matrices multiply fastest as "entries first" arrays,
+# ``m[i, j]`` being entry (i, j) of every matrix at once (shape (3, 3, ...)):
+# a product is 27 elementwise multiply-adds over long contiguous rows, where
+# matmul on (..., 3, 3) stacks pays per matrix.
+
+
+def soa_mul(a: Array, b: Array, transpose_a: bool = False) -> Array:
+    """Products ``a·b`` (or ``aᵀ·b``) of entries-first stacks ``(3, 3, ...)``, broadcast."""
+    shape = np.broadcast_shapes(a.shape[2:], b.shape[2:])
+    out = np.empty((3, 3, *shape))
+    tmp = np.empty(shape)
+    for i in range(3):
+        for j in range(3):
+            o = out[i, j]
+            for k in range(3):
+                aik = a[k, i] if transpose_a else a[i, k]
+                if k == 0:
+                    np.multiply(aik, b[0, j], out=o)
+                else:
+                    np.multiply(aik, b[k, j], out=tmp)
+                    o += tmp
+    return out
+
+
+def soa_apply(a: Array, v: Array) -> Array:
+    """Matrix–vector products of an entries-first stack ``(3, 3, ...)`` and ``v (3, ...)``."""
+    shape = np.broadcast_shapes(a.shape[2:], v.shape[1:])
+    out = np.empty((3, *shape))
+    for i in range(3):
+        np.multiply(a[i, 0], v[0], out=out[i])
+        out[i] += a[i, 1] * v[1]
+        out[i] += a[i, 2] * v[2]
+    return out
+
+
+def to_soa(m: npt.ArrayLike) -> Array:
+    """``(..., 3, 3)`` → entries first ``(3, 3, ...)`` (contiguous)."""
+    return np.ascontiguousarray(np.moveaxis(np.asarray(m, dtype=float), (-2, -1), (0, 1)))
+
+
+def from_soa(m: Array) -> Array:
+    """Entries first ``(3, 3, ...)`` → ``(..., 3, 3)`` (a view)."""
+    return np.moveaxis(m, (0, 1), (-2, -1))
+
+
+def soa_euler_angles(m: Array, order: str) -> Array:
+    """:func:`euler_angles` of an entries-first stack; angles last ``(..., 3)``."""
+    i, j, k = (_AXIS[a] for a in order)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    rik = np.clip(sign * m[i, k], -1.0, 1.0)
+    a = np.arctan2(-sign * m[j, k], m[k, k])
+    c = np.arctan2(-sign * m[i, j], m[i, i])
+    out = np.stack([a, np.arcsin(rik), c], -1)
+    locked = np.abs(rik) >= LOCKED
+    if np.any(locked):  # rare: the general routine handles those matrices
+        out[locked] = euler_angles(from_soa(m)[locked], order)
+    return out
+
+
+def soa_twist_angle(m: Array, axis: npt.ArrayLike) -> Array:
+    """:func:`twist_angle` of an entries-first stack; ``axis (3, ...)`` broadcast."""
+    u = np.asarray(axis, dtype=float)
+    # 4w·v and 4w² of R's quaternion: atan2 of them is atan2(v·u, w) while w > 0
+    proj = (m[2, 1] - m[1, 2]) * u[0] + (m[0, 2] - m[2, 0]) * u[1] + (m[1, 0] - m[0, 1]) * u[2]
+    w4 = 1.0 + m[0, 0] + m[1, 1] + m[2, 2]
+    angle = 2.0 * np.arctan2(proj, w4)
+    near_half_turn = w4 < 1e-6
+    if np.any(near_half_turn):
+        full = twist_angle(from_soa(m), np.moveaxis(np.broadcast_to(u, (3, *angle.shape)), 0, -1))
+        angle[near_half_turn] = full[near_half_turn]
+    return np.asarray(angle)

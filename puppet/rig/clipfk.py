@@ -71,45 +71,65 @@ class ClipKinematics:
         self._trans_axis = skeleton.dof_axis[self._trans]
 
     def local_rotations(self, q: Array) -> Array:
-        """``(frames, joints, 3, 3)``: each joint's product of its rotation dofs."""
+        """Entries first, ``(3, 3, joints, frames)``: each joint's product of its rotation dofs.
+
+        Entry ``[i, j]`` of every joint and frame is one array, so products are
+        elementwise over long rows (:func:`puppet.anim.rotbatch.soa_mul`).
+        """
         f, n = len(q), self.skeleton.n_joints
-        out = np.broadcast_to(np.eye(3), (f, n, 3, 3)).copy()
+        out = np.zeros((3, 3, n, f))
+        for i in range(3):
+            out[i, i] = 1.0
+        qt = np.ascontiguousarray(q.T)  # (dofs, frames)
         for joints, dofs, sig in self._groups:
-            theta = q[:, dofs]  # (frames, k, len(sig))
+            theta = qt[dofs]  # (k, len(sig), frames)
             m: list[list[Any]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
             for i, (axis, sign) in enumerate(sig):
-                t = theta[..., i]
+                t = theta[:, i]
                 c, s = np.cos(t), np.sin(t) * sign
                 b, e = (axis + 1) % 3, (axis + 2) % 3
                 for row in m:  # M · R_axis: columns b and e mix
                     rb, re = row[b], row[e]
                     row[b] = rb * c + re * s
                     row[e] = re * c - rb * s
-            out[:, joints] = np.stack([np.stack(np.broadcast_arrays(*row), -1) for row in m], -2)
+            for r, row in enumerate(m):
+                for c_, v in enumerate(row):
+                    out[r, c_, joints] = v
         for j, dofs, axes in self._general:
-            r = rotbatch.axis_angle(axes[0], q[:, dofs[0]])
-            for d, axis in zip(dofs[1:], axes[1:]):
-                r = r @ rotbatch.axis_angle(axis, q[:, d])
-            out[:, j] = r
+            out[:, :, j] = rotbatch.to_soa(self.joint_rotation(dofs, axes, q))
         return out
+
+    @staticmethod
+    def joint_rotation(dofs: npt.NDArray[np.intp], axes: Array, q: Array) -> Array:
+        """``(frames, 3, 3)``: the product of rotations about ``axes`` by ``q[:, dofs]``."""
+        r = rotbatch.axis_angle(axes[0], q[:, dofs[0]])
+        for d, axis in zip(dofs[1:], axes[1:]):
+            r = r @ rotbatch.axis_angle(axis, q[:, d])
+        return r
 
     def local_positions(self, q: Array) -> Array:
-        """``(frames, joints, 3)``: offsets plus translation dofs."""
-        out = np.broadcast_to(self.skeleton.offsets, (len(q), self.skeleton.n_joints, 3)).copy()
-        if len(self._trans):
-            moved = q[:, self._trans, None] * self._trans_axis  # (frames, n_trans, 3)
-            for k, j in enumerate(self._trans_joint):  # a joint may have several
-                out[:, j] += moved[:, k]
+        """``(3, joints, frames)``: offsets plus translation dofs."""
+        out = np.empty((3, self.skeleton.n_joints, len(q)))
+        out[...] = self.skeleton.offsets.T[:, :, None]
+        for k, j in enumerate(self._trans_joint):  # a joint may have several
+            out[:, j] += self._trans_axis[k][:, None] * q[:, self._trans[k]]
         return out
 
-    def world(self, q: Array) -> tuple[Array, Array]:
-        """World rotations ``(frames, joints, 3, 3)`` and positions ``(frames, joints, 3)``."""
+    def world_soa(self, q: Array) -> tuple[Array, Array]:
+        """World rotations ``(3, 3, joints, frames)`` and positions ``(3, joints, frames)``."""
         q = np.asarray(q, dtype=float).reshape(-1, self.skeleton.n_dofs)
         rot = self.local_rotations(q)
         pos = self.local_positions(q)
         parents = self.skeleton.parents
         for level in self.skeleton.levels[1:]:
             up = parents[level]
-            pos[:, level] = pos[:, up] + (rot[:, up] @ pos[:, level, :, None])[..., 0]
-            rot[:, level] = rot[:, up] @ rot[:, level]
+            r_up = rot[:, :, up]
+            pos[:, level] = pos[:, up] + rotbatch.soa_apply(r_up, pos[:, level])
+            rot[:, :, level] = rotbatch.soa_mul(r_up, rot[:, :, level])
         return rot, pos
+
+    def world(self, q: Array) -> tuple[Array, Array]:
+        """World rotations ``(frames, joints, 3, 3)`` and positions ``(frames, joints, 3)``
+        (views of :meth:`world_soa`'s arrays)."""
+        rot, pos = self.world_soa(q)
+        return np.moveaxis(rot, (0, 1, 2, 3), (2, 3, 1, 0)), np.moveaxis(pos, (0, 1, 2), (2, 1, 0))

@@ -102,12 +102,13 @@ class Retargeter:
         t_rot, t_pos = self.target_fk.world(target.rest_q[None])
         self.source_rest = (s_rot[0], s_pos[0])
         self.target_rest = (t_rot[0], t_pos[0])
-        self.target_rest_local = self.target_fk.local_rotations(target.rest_q[None])[0]
+        self.target_rest_local = self.target_fk.local_rotations(target.rest_q[None])  # (3,3,n,1)
         self.alignment = self._alignments()
         const = np.empty((len(self.pairs), 3, 3))
         for k, p in enumerate(self.pairs):
             const[k] = s_rot[0, p.source].T @ self.alignment[k].T @ t_rot[0, p.target]
         self.const = const
+        self._const_soa = rotbatch.to_soa(const)[..., None]  # (3, 3, pairs, 1)
         self._plan()
 
     # ------------------------------------------------------------------ rest alignment
@@ -168,27 +169,24 @@ class Retargeter:
         pair_of = {p.target: k for k, p in enumerate(self.pairs)}
         self._levels: list[dict[str, np.ndarray]] = []
         rot_dofs = self.target_fk.rot_dofs
+        hips = self.by_bone.get("Hips")
         for level in tgt.levels:
+            where = {int(j): i for i, j in enumerate(level)}
             mapped = np.array([j for j in level if j in pair_of], dtype=np.intp)
             free = np.array([j for j in level if j not in pair_of], dtype=np.intp)
+            root = where.get(hips.target, -1) if hips is not None else -1
             self._levels.append(
                 {
                     "mapped": mapped,
                     "pair": np.array([pair_of[j] for j in mapped], dtype=np.intp),
                     "free": free,
+                    "i_mapped": np.array([where[int(j)] for j in mapped], dtype=np.intp),
+                    "i_free": np.array([where[int(j)] for j in free], dtype=np.intp),
+                    "i_root": np.array(root),
                 }
             )
-        # dof extraction groups: balls by Euler order, hinges with their axis
-        self._balls: dict[str, list[int]] = {}
-        self._hinges: list[int] = []
-        for j in range(tgt.n_joints):
-            dofs = rot_dofs[j]
-            if len(dofs) == 3:
-                order = "".join("xyz"[int(np.argmax(np.abs(tgt.dof_axis[d])))] for d in dofs)
-                self._balls.setdefault(order, []).append(j)
-            elif len(dofs) == 1:
-                self._hinges.append(j)
         self._rot_dofs = rot_dofs
+        self._group_cache: dict[tuple[int, ...], list[_Group]] = {}
         # root translation: the hips pair's translation dofs, solved by least squares
         self._root: tuple[int, np.ndarray, Array] | None = None
         hips = self.by_bone.get("Hips")
@@ -212,90 +210,142 @@ class Retargeter:
     # ------------------------------------------------------------------ running
 
     def run(self, q_source: Array) -> Result:
-        """Target joint values for source frames ``q_source (frames, source dofs)``."""
+        """Target joint values for source frames ``q_source (frames, source dofs)``.
+
+        Rotations are entries first inside (``(3, 3, joints, frames)``, see
+        :func:`puppet.anim.rotbatch.soa_mul`): every product is elementwise over
+        all frames and the joints of a level at once.
+        """
         qs = np.asarray(q_source, dtype=float).reshape(-1, self.source.n_dofs)
         f = len(qs)
         tgt = self.target
-        s_rot, s_pos = self.source_fk.world(qs)
+        s_rot, s_pos = self.source_fk.world_soa(qs)
         src_idx = np.array([p.source for p in self.pairs], dtype=np.intp)
-        wanted = s_rot[:, src_idx] @ self.const  # (frames, pairs, 3, 3)
-        q = np.broadcast_to(tgt.rest_q, (f, tgt.n_dofs)).copy()
-        rot = np.empty((f, tgt.n_joints, 3, 3))
-        pos = np.empty((f, tgt.n_joints, 3))
+        wanted = rotbatch.soa_mul(s_rot[:, :, src_idx], self._const_soa)  # (3, 3, pairs, frames)
+        q = np.empty((f, tgt.n_dofs))
+        q[:] = tgt.rest_q
+        rot = np.empty((3, 3, tgt.n_joints, f))
+        pos = np.empty((3, tgt.n_joints, f))
         local_pos = self.target_fk.local_positions(q)
         root_pos = self._root_positions(s_pos) if self._root is not None else None
         clamped = 0
         for depth, plan in enumerate(self._levels):
             level = tgt.levels[depth]
-            up = tgt.parents[level]
             if depth == 0:
-                parent_rot = np.broadcast_to(np.eye(3), (f, len(level), 3, 3))
-                parent_pos = np.zeros((f, len(level), 3))
+                parent_rot = np.zeros((3, 3, len(level), 1))
+                for i in range(3):
+                    parent_rot[i, i] = 1.0
+                parent_pos = np.zeros((3, len(level), 1))
             else:
-                parent_rot, parent_pos = rot[:, up], pos[:, up]
-            where = {int(j): i for i, j in enumerate(level)}
+                up = tgt.parents[level]
+                parent_rot, parent_pos = rot[:, :, up], pos[:, up]
             mapped, free = plan["mapped"], plan["free"]
             if len(free):
-                i_free = [where[int(j)] for j in free]
-                rot[:, free] = parent_rot[:, i_free] @ self.target_rest_local[free]
-            if len(mapped):
-                i_m = [where[int(j)] for j in mapped]
-                local = np.swapaxes(parent_rot[:, i_m], -1, -2) @ wanted[:, plan["pair"]]
-                actual, n_clamped = self.to_dofs(mapped, local, q)
-                clamped += n_clamped
-                rot[:, mapped] = parent_rot[:, i_m] @ actual
-            if root_pos is not None and self._root is not None and self._root[0] in where:
-                i_root = where[self._root[0]]
-                self._solve_root(
-                    root_pos, parent_rot[:, i_root], parent_pos[:, i_root], q, local_pos
+                i_free = plan["i_free"]
+                rot[:, :, free] = rotbatch.soa_mul(
+                    parent_rot[:, :, i_free], self.target_rest_local[:, :, free]
                 )
-            pos[:, level] = parent_pos + (parent_rot @ local_pos[:, level, :, None])[..., 0]
+            if len(mapped):
+                i_m = plan["i_mapped"]
+                w = wanted[:, :, plan["pair"]]
+                local = rotbatch.soa_mul(parent_rot[:, :, i_m], w, transpose_a=True)
+                actual, exact, n_clamped = self.to_dofs(mapped, local, q)
+                clamped += n_clamped
+                rot[:, :, mapped] = w  # an exact Euler split: parent · local is what was wanted
+                for k in np.flatnonzero(~exact):
+                    rot[:, :, mapped[k]] = rotbatch.soa_mul(
+                        parent_rot[:, :, i_m[k]], actual[:, :, k]
+                    )
+            if root_pos is not None and self._root is not None and plan["i_root"] >= 0:
+                i_root = int(plan["i_root"])
+                self._solve_root(
+                    root_pos, parent_rot[:, :, i_root], parent_pos[:, i_root], q, local_pos
+                )
+            pos[:, level] = parent_pos + rotbatch.soa_apply(parent_rot, local_pos[:, level])
         notes = []
         if self.by_bone.get("Hips") is not None and self._root is None:
             notes.append("the target's hips have no translation dofs: the root stays in place")
-        return Result(q, rot, pos, clamped, notes)
+        rot_fj = np.moveaxis(rot, (0, 1, 2, 3), (2, 3, 1, 0))
+        return Result(q, rot_fj, np.moveaxis(pos, (0, 1, 2), (2, 1, 0)), clamped, notes)
 
-    def to_dofs(
-        self, joints: np.ndarray, local: Array, q: Array, near: bool = False
-    ) -> tuple[Array, int]:
-        """Write the dofs of ``joints`` from wanted local rotations; the rotations they make.
-
-        Angles are unwrapped along the frames, or with ``near`` kept within π of
-        the values already in ``q`` (frames that need not be consecutive).
-        """
+    def _groups(self, joints: npt.NDArray[np.intp]) -> list[_Group]:
+        """``joints`` split by how their dofs are read off a rotation (cached)."""
+        key = tuple(int(j) for j in joints)
+        found = self._group_cache.get(key)
+        if found is not None:
+            return found
         tgt = self.target
-        actual = local.copy()
-        clamped = 0
-        for k, j in enumerate(joints):
-            dofs = list(self._rot_dofs[int(j)])
+        kinds: dict[tuple[object, ...], list[int]] = {}
+        for k, j in enumerate(key):
+            dofs = self._rot_dofs[j]
             if len(dofs) == 3:
                 order = "".join("xyz"[int(np.argmax(np.abs(tgt.dof_axis[d])))] for d in dofs)
-                values = rotbatch.euler_angles(local[:, k], order)
+                kinds.setdefault(("ball", order), []).append(k)
             elif len(dofs) == 1:
-                values = rotbatch.twist_angle(local[:, k], tgt.dof_axis[dofs[0]])[:, None]
+                kinds.setdefault(("hinge",), []).append(k)
             else:
-                actual[:, k] = np.eye(3)
+                kinds.setdefault(("none",), []).append(k)
+        groups = []
+        for kind, ks in kinds.items():
+            table = np.array([self._rot_dofs[key[k]] for k in ks], dtype=np.intp)
+            table = table.reshape(len(ks), -1)
+            groups.append(
+                _Group(
+                    str(kind[0]), str(kind[1]) if len(kind) > 1 else "", np.array(ks), table,
+                    tgt.dof_axis[table], tgt.lower[table][:, None], tgt.upper[table][:, None],
+                )
+            )  # fmt: skip
+        self._group_cache[key] = groups
+        return groups
+
+    def to_dofs(
+        self, joints: npt.NDArray[np.intp], local: Array, q: Array, near: bool = False
+    ) -> tuple[Array, npt.NDArray[np.bool_], int]:
+        """Write the dofs of ``joints`` into ``q (frames, dofs)`` from wanted local
+        rotations ``local`` (entries first, ``(3, 3, joints, frames)``).
+
+        Returns the rotations the dofs make (entries first), which joints make the
+        wanted ones exactly (a ball within its limits), and how many dof samples
+        limits held. Angles are unwrapped along the frames, or with ``near`` kept
+        within π of the values already in ``q`` (frames that need not be consecutive).
+        """
+        f = local.shape[-1]
+        actual = local
+        exact = np.ones(len(joints), dtype=bool)
+        clamped = 0
+        for g in self._groups(joints):
+            if g.kind == "none":
+                exact[g.index] = False
                 continue
+            m = local[:, :, g.index]
+            if g.kind == "ball":
+                values = rotbatch.soa_euler_angles(m, g.order)  # (k, frames, 3)
+            else:
+                values = rotbatch.soa_twist_angle(m, g.axes[:, 0].T[:, :, None])[..., None]
+                exact[g.index] = False
             if near:
-                old = q[:, dofs]
+                old = q[:, g.dofs].transpose(1, 0, 2)
                 values = old + (values - old + np.pi) % (2.0 * np.pi) - np.pi
             else:
-                values = rotbatch.unwrap(values)
-            exact = len(dofs) == 3
+                values = rotbatch.unwrap(values, axis=1)
             if self.clamp:
-                lo, hi = tgt.lower[dofs], tgt.upper[dofs]
-                held = (values < lo) | (values > hi)
+                held = (values < g.lower) | (values > g.upper)
                 if held.any():
                     clamped += int(held.sum())
-                    values = np.clip(values, lo, hi)
-                    exact = False
-            q[:, dofs] = values
-            if not exact:
-                r = rotbatch.axis_angle(tgt.dof_axis[dofs[0]], values[:, 0])
-                for i in range(1, len(dofs)):
-                    r = r @ rotbatch.axis_angle(tgt.dof_axis[dofs[i]], values[:, i])
-                actual[:, k] = r
-        return actual, clamped
+                    values = np.clip(values, g.lower, g.upper)
+                    exact[g.index[held.any(axis=(1, 2))]] = False
+            q[:, g.dofs.reshape(-1)] = values.transpose(1, 0, 2).reshape(f, -1)
+        if not exact.all():
+            actual = local.copy()
+            fk = self.target_fk
+            for k in np.flatnonzero(~exact):
+                dofs = np.array(self._rot_dofs[int(joints[k])], dtype=np.intp)
+                if len(dofs):
+                    r = fk.joint_rotation(dofs, self.target.dof_axis[dofs], q)
+                    actual[:, :, k] = rotbatch.to_soa(r)
+                else:
+                    actual[:, :, k] = np.eye(3)[:, :, None]
+        return actual, exact, clamped
 
     def _root_positions(self, s_pos: Array) -> Array:
         """World positions of the target hips: the source's, scaled about each floor."""
@@ -304,10 +354,10 @@ class Retargeter:
         t_of = {p.bone: p.target for p in self.pairs}
         feet_s = [s_of[b] for b in FEET if b in s_of] or list(range(self.source.n_joints))
         feet_t = [t_of[b] for b in FEET if b in t_of] or list(range(self.target.n_joints))
-        floor_s = float(np.min(s_pos[:, feet_s, 1]))
+        floor_s = float(np.min(s_pos[1, feet_s]))
         floor_t = float(np.min(self.target_rest[1][feet_t, 1]))
         ratio = self.height_ratio
-        p = s_pos[:, hips.source]
+        p = s_pos[:, hips.source].T  # (frames, 3)
         rest_s, rest_t = self.source_rest[1][hips.source], self.target_rest[1][hips.target]
         out = np.empty_like(p)
         out[:, 0] = rest_t[0] + ratio * (p[:, 0] - rest_s[0])
@@ -320,12 +370,26 @@ class Retargeter:
     ) -> None:
         assert self._root is not None
         joint, trans, pinv = self._root
-        inside = (np.swapaxes(parent_rot, -1, -2) @ (world - parent_pos)[..., None])[..., 0]
-        t = inside - self.target.offsets[joint]
+        # entries first: parent_rot (3, 3, frames), parent_pos (3, frames); world (frames, 3)
+        inside = rotbatch.soa_apply(np.swapaxes(parent_rot, 0, 1), world.T - parent_pos)
+        t = inside.T - self.target.offsets[joint]
         q[:, trans] = t @ pinv.T
-        local_pos[:, joint] = self.target.offsets[joint] + (
-            q[:, trans] @ self.target.dof_axis[trans]
-        )
+        local_pos[:, joint] = (
+            self.target.offsets[joint] + q[:, trans] @ self.target.dof_axis[trans]
+        ).T
+
+
+@dataclass(frozen=True)
+class _Group:
+    """Joints whose dofs are read off alike: balls of one Euler order, or hinges."""
+
+    kind: str  # ball | hinge | none
+    order: str
+    index: npt.NDArray[np.intp]  # into the joints handed to to_dofs
+    dofs: npt.NDArray[np.intp]  # (joints, dofs per joint)
+    axes: Array  # (joints, dofs per joint, 3)
+    lower: Array  # (joints, 1, dofs per joint)
+    upper: Array
 
 
 def _rank(bone: str) -> int:

@@ -155,10 +155,11 @@ def _reach(
             np.swapaxes(par1, -1, -2) @ (bend @ swing @ w1),
             np.swapaxes(par2, -1, -2) @ w2,
         ],
-        axis=1,
+        axis=0,
     )
     sub = q[frames]
-    r.to_dofs(np.array(chain, dtype=np.intp), locals_, sub, near=True)
+    soa = rotbatch.to_soa(locals_)  # (3, 3, joints, frames)
+    r.to_dofs(np.array(chain, dtype=np.intp), soa, sub, near=True)
     q[frames] = sub
 
 
