@@ -284,3 +284,12 @@ def test_bad_retarget_tables_are_one_line(
     err = one_error_line(capsys)
     for w in words:
         assert w in err
+
+
+def test_the_benchmark_suite_reports_its_figure() -> None:
+    from puppet import registry
+
+    result = registry.load("bench", "retarget")(quick=True)
+    assert result["retarget_bones"] == 60 and result["retarget_mapped_bones"] >= 50
+    assert result["retarget_frames_per_s"] > 0  # the target (10,000) is the bench's, not a test's
+    assert result["retarget_target_frames_per_s"] == 10_000
