@@ -78,8 +78,10 @@ class Retargeter:
         target_map: Mapping[str, str],
         *,
         clamp: bool = True,
+        face_forward: bool = False,
     ) -> None:
         self.source, self.target, self.clamp = source, target, clamp
+        self.face_forward = face_forward
         for side, sk, m in (("source", source, source_map), ("target", target, target_map)):
             for bone, joint in m.items():
                 if joint not in sk.index:
@@ -131,6 +133,7 @@ class Retargeter:
         t_of = {p.bone: p.target for p in self.pairs}
         s_fwd, s_up = self._body(s_pos, s_of)
         t_fwd, t_up = self._body(t_pos, t_of)
+        self.source_forward = s_fwd
         body = rotbatch.triad(t_fwd, t_up) @ rotbatch.triad(s_fwd, s_up).T
         index = {p.bone: k for k, p in enumerate(self.pairs)}
         out = np.empty((len(self.pairs), 3, 3))
@@ -220,6 +223,8 @@ class Retargeter:
         f = len(qs)
         tgt = self.target
         s_rot, s_pos = self.source_fk.world_soa(qs)
+        if self.face_forward and f:
+            s_rot, s_pos = self._turned_to_face(s_rot, s_pos)
         src_idx = np.array([p.source for p in self.pairs], dtype=np.intp)
         wanted = rotbatch.soa_mul(s_rot[:, :, src_idx], self._const_soa)  # (3, 3, pairs, frames)
         q = np.empty((f, tgt.n_dofs))
@@ -267,6 +272,25 @@ class Retargeter:
             notes.append("the target's hips have no translation dofs: the root stays in place")
         rot_fj = np.moveaxis(rot, (0, 1, 2, 3), (2, 3, 1, 0))
         return Result(q, rot_fj, np.moveaxis(pos, (0, 1, 2), (2, 1, 0)), clamped, notes)
+
+    def _turned_to_face(self, s_rot: Array, s_pos: Array) -> tuple[Array, Array]:
+        """The source turned about the vertical through its first frame's hips so that it
+        starts facing the way it faces at rest (a rig that cannot turn far still follows)."""
+        hips = self.by_bone.get("Hips")
+        if hips is None:
+            return s_rot, s_pos
+        rest = self.source_rest[0][hips.source]
+        now = rotbatch.from_soa(s_rot[:, :, hips.source, 0])
+        fwd = now @ rest.T @ self.source_forward
+        ref = self.source_forward
+        yaw = np.arctan2(fwd[0], fwd[2]) - np.arctan2(ref[0], ref[2])
+        turn = rotbatch.principal(1, -yaw)
+        turn_soa = rotbatch.to_soa(turn)[..., None, None]
+        pivot = s_pos[:, hips.source, :1].copy()
+        pivot[1] = 0.0
+        rot = rotbatch.soa_mul(turn_soa, s_rot)
+        pos = rotbatch.soa_apply(turn_soa, s_pos - pivot[:, :, None]) + pivot[:, :, None]
+        return rot, pos
 
     def _groups(self, joints: npt.NDArray[np.intp]) -> list[_Group]:
         """``joints`` split by how their dofs are read off a rotation (cached)."""

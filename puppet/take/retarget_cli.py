@@ -52,6 +52,12 @@ def add_options(p: Any, positive: Any) -> None:
     p.add_argument("--source-preset", choices=PRESET_NAMES, default=None, help="source naming")
     p.add_argument("--target-preset", choices=PRESET_NAMES, default=None, help="rig naming")
     p.add_argument("--no-clamp", action="store_true", help="ignore the rig's joint limits")
+    p.add_argument(
+        "--face-forward",
+        action="store_true",
+        default=None,
+        help="turn the clip to start facing the rig's forward (for rigs that cannot turn far)",
+    )
 
 
 @dataclass
@@ -176,8 +182,9 @@ def retarget(source: Source, target: Target, args: argparse.Namespace) -> Retarg
     s_map, t_map, section = bone_maps(source, target, args)
     skeleton = target.config.skeleton()
     clamp = section.clamp and not args.no_clamp
+    face = args.face_forward if args.face_forward is not None else section.face_forward
     try:
-        r = Retargeter(source.skeleton, skeleton, s_map, t_map, clamp=clamp)
+        r = Retargeter(source.skeleton, skeleton, s_map, t_map, clamp=clamp, face_forward=face)
     except RetargetError as exc:
         raise ConfigError(str(target.path), "retarget", "bone maps that pair the skeletons",
                           hint=str(exc)) from None  # fmt: skip

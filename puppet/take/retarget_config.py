@@ -6,6 +6,7 @@ source_preset = "auto"      # naming of the source skeleton: auto, mixamo, cmu, 
 target_preset = "auto"      # of this rig: auto = the VRM humanoid map, else the best preset
 keep_contacts = false       # pin feet/hands where the source's rest on the ground
 clamp = true                # honour this rig's joint limits
+face_forward = false        # turn clips to start facing this rig's forward
 
 [retarget.source]           # humanoid bone = joint of the source (over the preset)
 Hips = "root"
@@ -37,6 +38,7 @@ class RetargetSection:
     target_preset: str = "auto"
     keep_contacts: bool = False
     clamp: bool = True
+    face_forward: bool = False
     source: dict[str, str] = field(default_factory=dict)
     target: dict[str, str] = field(default_factory=dict)
 

@@ -193,3 +193,20 @@ def test_clip_fk_matches_the_tick_fk(q: np.ndarray) -> None:
         fk.compute(pose)
         np.testing.assert_allclose(rot_c[i], pose.world[:, :3, :3], atol=1e-12)
         np.testing.assert_allclose(pos_c[i], pose.world[:, :3, 3], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(poses(chain().n_dofs), st.floats(-3.0, 3.0))
+def test_face_forward_removes_the_starting_heading(q: np.ndarray, yaw: float) -> None:
+    """A clip turned about the vertical retargets to the same rotations with face_forward."""
+    src = chain("yxz")  # the root's first angle is a turn about the world vertical
+    turned = q.copy()
+    turned[:, src.dof_index["Hips.y"]] += yaw
+    tgt = chain()
+    r = Retargeter(src, tgt, NAMES, NAMES, face_forward=True)
+    a, b = r.run(q), r.run(turned)
+    err = np.degrees(rotbatch.angle_of(np.swapaxes(a.rotations, -1, -2) @ b.rotations))
+    assert err.max() < 1e-6
+    # and the first frame faces the rest's forward: the hips' heading is zero
+    fwd = b.rotations[0, tgt.index["Hips"]] @ np.array([0.0, 0.0, 1.0])
+    assert abs(np.arctan2(fwd[0], fwd[2])) < 1e-6
