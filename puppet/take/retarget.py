@@ -45,6 +45,9 @@ _SIDES = (("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm"),
 _UP = np.array([0.0, 1.0, 0.0])
 
 
+HELD_EPS = 1e-9  # radians past a limit that are rounding, not a pose the rig cannot take
+
+
 class RetargetError(TakeError):
     """The two skeletons cannot be paired (no common bones, a bad map)."""
 
@@ -353,11 +356,11 @@ class Retargeter:
             else:
                 values = rotbatch.unwrap(values, axis=1)
             if self.clamp:
-                held = (values < g.lower) | (values > g.upper)
+                held = (values < g.lower - HELD_EPS) | (values > g.upper + HELD_EPS)
                 if held.any():
                     clamped += int(held.sum())
-                    values = np.clip(values, g.lower, g.upper)
                     exact[g.index[held.any(axis=(1, 2))]] = False
+                values = np.clip(values, g.lower, g.upper)  # rounding past a limit too
             q[:, g.dofs.reshape(-1)] = values.transpose(1, 0, 2).reshape(f, -1)
         if not exact.all():
             actual = local.copy()

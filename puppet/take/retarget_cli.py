@@ -212,9 +212,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     from puppet.take.convert import write_solved_take
 
     if args.out.suffix.lower() != ".mcap":
-        from puppet.errors import TakeError
-
-        raise TakeError(f"{args.out}: the retargeted take is an .mcap file")
+        raise ConfigError(str(args.out), "", "an .mcap file (the retargeted take)", args.out.suffix)
     source = read_source(args.clip, args.scale)
     target = read_target(args.to)
     done = retarget(source, target, args)

@@ -87,6 +87,23 @@ def test_a_to_b_to_a_keeps_the_mapped_rotations() -> None:
     assert world_error_deg(solved, back.rotations).max() < 1e-6
 
 
+def test_demo_rig_to_a_vrm_and_back_gives_its_joint_values() -> None:
+    """Demo rig (hinges, limits, its own names) → blockman.vrm (VRM humanoid map) → demo."""
+    from puppet.config.loader import from_dict
+    from puppet.take.bonemaps import from_vrm
+
+    a, qa, _ = clip(A_POSE)
+    demo = load(DEMO).skeleton()
+    md = mapped(demo)
+    q_demo = Retargeter(a, demo, mapped(a), md).run(qa).q  # a take the demo rig can play
+    vrm = from_dict({"rig": {"file": str(BLOCKMAN_VRM)}}, BLOCKMAN_VRM.with_suffix(".toml"))
+    mv = from_vrm(vrm.sections["character"].humanoid)
+    there = Retargeter(demo, vrm.skeleton(), md, mv).run(q_demo)
+    back = Retargeter(vrm.skeleton(), demo, mv, md).run(there.q)
+    assert back.clamped == 0
+    np.testing.assert_allclose(back.q, q_demo, atol=1e-9)
+
+
 def test_round_trip_through_a_rig_with_limits_and_hinges_is_within_them() -> None:
     """Onto the demo rig (hinge elbows and knees, limits) and back: close where the rig can follow."""
     a, qa, _ = clip(A_POSE)
