@@ -9,6 +9,9 @@ Keys (``puppet bench retarget --json``):
   moving bones, onto the same skeleton renamed, 1.2× the size, in an A-pose,
   every ball in XYZ order (54 bones mapped). Target ≥ 10,000 frames/s
   (``retarget_target_frames_per_s``).
+* ``retarget_cpu_frames_per_s`` — the same per second of this process's CPU
+  time: what a core gives when the machine is shared (wall time then counts
+  the waits for the CPU too).
 * ``retarget_bones`` / ``retarget_mapped_bones`` — the skeleton's moving bones, the pairs.
 * ``retarget_setup_ms`` — building the :class:`Retargeter` (rest alignment, plan).
 * ``retarget_contacts_frames_per_s`` — the same clip with ``--keep-contacts``
@@ -83,12 +86,12 @@ def target(sk: Skeleton) -> Skeleton:
     return Skeleton(joints)
 
 
-def _best_s(fn: Any, repeat: int) -> float:
+def _best_s(fn: Any, repeat: int, clock: Any = time.perf_counter) -> float:
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -104,6 +107,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     setup_ms = (time.perf_counter() - t0) * 1e3
     repeat = 3 if quick else 7
     plain = _best_s(lambda: r.run(q), repeat)
+    cpu = _best_s(lambda: r.run(q), repeat, time.process_time)
     contacts = _best_s(lambda: keep_contacts(r, r.run(q), q, times), 1 if quick else 3)
     ref = min(ref, python_reference_us())
     moving = sum(1 for j in src.joints if j.kind is not JointKind.FIXED)
@@ -111,6 +115,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
     return {
         "retarget_frames_per_s": round(fps),
         "retarget_target_frames_per_s": TARGET_FRAMES_PER_S,
+        "retarget_cpu_frames_per_s": round(FRAMES / max(cpu, 1e-9)),
         "retarget_bones": moving,
         "retarget_mapped_bones": len(r.pairs),
         "retarget_setup_ms": round(setup_ms, 2),

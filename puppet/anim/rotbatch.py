@@ -153,37 +153,18 @@ def angle_of(m: npt.ArrayLike) -> Array:
 # --------------------------------------------------------------------------- entries first
 # Stacks of many small matrices multiply fastest as "entries first" arrays,
 # ``m[i, j]`` being entry (i, j) of every matrix at once (shape (3, 3, ...)):
-# a product is 27 elementwise multiply-adds over long contiguous rows, where
-# matmul on (..., 3, 3) stacks pays per matrix.
+# a product's sums run over long contiguous rows, where matmul on (..., 3, 3)
+# stacks pays per matrix.
 
 
 def soa_mul(a: Array, b: Array, transpose_a: bool = False) -> Array:
     """Products ``a·b`` (or ``aᵀ·b``) of entries-first stacks ``(3, 3, ...)``, broadcast."""
-    shape = np.broadcast_shapes(a.shape[2:], b.shape[2:])
-    out = np.empty((3, 3, *shape))
-    tmp = np.empty(shape)
-    for i in range(3):
-        for j in range(3):
-            o = out[i, j]
-            for k in range(3):
-                aik = a[k, i] if transpose_a else a[i, k]
-                if k == 0:
-                    np.multiply(aik, b[0, j], out=o)
-                else:
-                    np.multiply(aik, b[k, j], out=tmp)
-                    o += tmp
-    return out
+    return np.einsum("ki...,kj...->ij..." if transpose_a else "ik...,kj...->ij...", a, b)
 
 
 def soa_apply(a: Array, v: Array) -> Array:
     """Matrix–vector products of an entries-first stack ``(3, 3, ...)`` and ``v (3, ...)``."""
-    shape = np.broadcast_shapes(a.shape[2:], v.shape[1:])
-    out = np.empty((3, *shape))
-    for i in range(3):
-        np.multiply(a[i, 0], v[0], out=out[i])
-        out[i] += a[i, 1] * v[1]
-        out[i] += a[i, 2] * v[2]
-    return out
+    return np.einsum("ik...,k...->i...", a, v)
 
 
 def to_soa(m: npt.ArrayLike) -> Array:

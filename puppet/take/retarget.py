@@ -353,14 +353,15 @@ class Retargeter:
             if near:
                 old = q[:, g.dofs].transpose(1, 0, 2)
                 values = old + (values - old + np.pi) % (2.0 * np.pi) - np.pi
-            else:
+            elif values.shape[1] > 1 and np.abs(np.diff(values, axis=1)).max() > np.pi:
                 values = rotbatch.unwrap(values, axis=1)
-            if self.clamp:
-                held = (values < g.lower - HELD_EPS) | (values > g.upper + HELD_EPS)
-                if held.any():
+            if self.clamp and g.limited:
+                below, above = values < g.lower, values > g.upper
+                if below.any() or above.any():
+                    held = (values < g.lower - HELD_EPS) | (values > g.upper + HELD_EPS)
                     clamped += int(held.sum())
                     exact[g.index[held.any(axis=(1, 2))]] = False
-                values = np.clip(values, g.lower, g.upper)  # rounding past a limit too
+                    values = np.clip(values, g.lower, g.upper)  # rounding past a limit too
             q[:, g.dofs.reshape(-1)] = values.transpose(1, 0, 2).reshape(f, -1)
         if not exact.all():
             actual = local.copy()
@@ -417,6 +418,10 @@ class _Group:
     axes: Array  # (joints, dofs per joint, 3)
     lower: Array  # (joints, 1, dofs per joint)
     upper: Array
+
+    @property
+    def limited(self) -> bool:
+        return bool(np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
 
 
 def _rank(bone: str) -> int:
