@@ -88,10 +88,11 @@ class ClipKinematics:
                 t = theta[:, i]
                 c, s = np.cos(t), np.sin(t) * sign
                 b, e = (axis + 1) % 3, (axis + 2) % 3
+                ns = -s
                 for row in m:  # M · R_axis: columns b and e mix
                     rb, re = row[b], row[e]
-                    row[b] = rb * c + re * s
-                    row[e] = re * c - rb * s
+                    row[b] = _mix(rb, c, re, s)
+                    row[e] = _mix(re, c, rb, ns)
             for r, row in enumerate(m):
                 for c_, v in enumerate(row):
                     out[r, c_, joints] = v
@@ -133,3 +134,19 @@ class ClipKinematics:
         (views of :meth:`world_soa`'s arrays)."""
         rot, pos = self.world_soa(q)
         return np.moveaxis(rot, (0, 1, 2, 3), (2, 3, 1, 0)), np.moveaxis(pos, (0, 1, 2), (2, 1, 0))
+
+
+def _mix(x: Any, c: Array, y: Any, s: Array) -> Any:
+    """``x·c + y·s`` where ``x`` and ``y`` may be the plain numbers 0 and 1 (identity
+    entries not yet touched): those terms cost nothing."""
+    terms = []
+    for v, w in ((x, c), (y, s)):
+        if isinstance(v, float):
+            if v == 0.0:
+                continue
+            terms.append(w if v == 1.0 else v * w)
+        else:
+            terms.append(v * w)
+    if not terms:
+        return 0.0
+    return terms[0] if len(terms) == 1 else terms[0] + terms[1]
