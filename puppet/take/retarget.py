@@ -225,6 +225,9 @@ class Retargeter:
         qs = np.asarray(q_source, dtype=float).reshape(-1, self.source.n_dofs)
         f = len(qs)
         tgt = self.target
+        if f == 0:
+            n = tgt.n_joints
+            return Result(np.zeros((0, tgt.n_dofs)), np.zeros((0, n, 3, 3)), np.zeros((0, n, 3)))
         s_rot, s_pos = self.source_fk.world_soa(qs)
         if self.face_forward and f:
             s_rot, s_pos = self._turned_to_face(s_rot, s_pos)

@@ -84,6 +84,10 @@ def read_source(path: Path, scale: float) -> Source:
         from puppet.io import bvh
 
         clip = bvh.read_bvh(path)
+        if len(clip.frames) == 0:
+            from puppet.errors import BvhError
+
+            raise BvhError(f"{path}: no frames to retarget")
         skeleton, q, times = bvh.clip_to_rig(clip, scale)
         return Source(path, skeleton, times, q)
     take = read_take(path)

@@ -275,6 +275,20 @@ def test_a_rig_without_a_bone_map_is_one_line(
     assert "humanoid bone map" in one_error_line(capsys)
 
 
+def test_a_clip_without_frames_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    head = T_POSE.read_text().split("MOTION")[0]
+    empty = tmp_path / "empty.bvh"
+    empty.write_text(head + "MOTION\nFrames: 0\nFrame Time: 0.0333\n")
+    out = tmp_path / "o.mcap"
+    assert main(["take", "retarget", str(empty), "--to", str(DEMO), str(out)]) == 2
+    assert "no frames" in one_error_line(capsys)
+    src = clip(T_POSE)[0]
+    r = Retargeter(src, src, mapped(src), mapped(src))
+    assert r.run(np.zeros((0, src.n_dofs))).q.shape == (0, src.n_dofs)
+
+
 def test_an_explicit_table_maps_a_custom_rig(tmp_path: Path) -> None:
     cfg = tmp_path / "crane.toml"
     cfg.write_text(CUSTOM_RIG + '\n[retarget.target]\nHips = "base"\nSpine = "boom"\n')
