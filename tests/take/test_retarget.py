@@ -324,3 +324,15 @@ def test_the_benchmark_suite_reports_its_figure() -> None:
     assert result["retarget_bones"] == 60 and result["retarget_mapped_bones"] >= 50
     assert result["retarget_frames_per_s"] > 0  # the target (10,000) is the bench's, not a test's
     assert result["retarget_target_frames_per_s"] == 10_000
+
+
+def test_the_config_section_turns_contacts_on(tmp_path: Path) -> None:
+    cfg = tmp_path / "hero.toml"
+    cfg.write_text(
+        f'[rig]\nfile = "{BLOCKMAN_VRM.as_posix()}"\n\n'
+        '[retarget]\nkeep_contacts = true\nsource_preset = "mixamo"\n'
+    )
+    out = tmp_path / "o.mcap"
+    assert main(["take", "retarget", str(T_POSE), "--to", str(cfg), str(out)]) == 0
+    summary = read_take(out).header["extra"]["retarget"]
+    assert summary["contacts"]["spans"] >= 2 and len(summary["bones"]) == 22
