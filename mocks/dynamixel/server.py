@@ -30,6 +30,7 @@ from pathlib import Path
 
 from puppet.config.schema import Where, opt
 from puppet.drivers.dynamixel import protocol as p
+from puppet.mocks.control import ControlFile
 from puppet.mocks.dynamixel.bus import FAULT_KINDS, Bus, Fault
 from puppet.mocks.dynamixel.models import MODELS
 from puppet.mocks.dynamixel.servo import Servo
@@ -100,6 +101,11 @@ class BusMockOptions:
         False, doc="run the bus in a child process (its timing does not share our GIL)"
     )
     faults: tuple[FaultSpec, ...] = opt((), doc="faults injected on a schedule")
+    control: str = opt(
+        "",
+        doc='a JSON file that poses the servos by hand: {"1": deg, "2": {wave}, '
+        '"unplugged": false} (see mocks/control.py); overrides motion',
+    )
 
     def check(self, where: Where) -> None:
         try:
@@ -154,6 +160,18 @@ def replay_motion(path: Path, column: int, ticks_per_rev: float) -> Callable[[fl
     return motion
 
 
+def control_motion(
+    control: ControlFile, dxl_id: int, ticks_per_rev: float
+) -> Callable[[float], float]:
+    """The servo where the control file puts it (degrees from the model's centre)."""
+    center = ticks_per_rev / 2
+
+    def motion(t: float) -> float:
+        return center + control.value(str(dxl_id), 0.0) / 360.0 * ticks_per_rev
+
+    return motion
+
+
 class DynamixelBusMock:
     """A Protocol 2.0 bus of emulated servos on a pty (``[[mocks]] kind = "dynamixel"``)."""
 
@@ -165,10 +183,14 @@ class DynamixelBusMock:
         o = self.options
         self.bus = Bus(o.baud, o.turnaround_us * 1e-6)
         self.t0 = time.perf_counter()
+        self.control = ControlFile(o.control) if o.control else None
+        self._pulled = False  # unplugged by the control file
         for k, dxl_id in enumerate(parse_ids(o.ids)):
             model = MODELS[o.models.get(str(dxl_id), o.model)]
             servo = self.bus.add(dxl_id, model, return_delay_us=o.return_delay_us)
-            if o.motion == "sine":
+            if self.control is not None:
+                servo.motion = control_motion(self.control, dxl_id, model.ticks_per_rev)
+            elif o.motion == "sine":
                 servo.motion = sine_motion(k, model.ticks_per_rev, o.amplitude_deg, o.period_s)
             elif o.motion not in ("still", ""):
                 servo.motion = replay_motion(Path(o.motion), k, model.ticks_per_rev)
@@ -342,6 +364,8 @@ class DynamixelBusMock:
         while not self._stop.is_set():
             if self._schedule and self.now() >= self._schedule[0][0]:
                 self._apply_schedule()
+            if self.control is not None:
+                self._follow_plug()
             master = self._master
             if master < 0:
                 if self._gone_until and time.perf_counter() >= self._gone_until:
@@ -402,6 +426,17 @@ class DynamixelBusMock:
                         break
                 bus_free = t_in + (replies[-1].at if replies else 0.0)
                 arrived = bus_free
+
+    def _follow_plug(self) -> None:
+        """Unplug and plug back in as the control file says."""
+        assert self.control is not None
+        pulled = self.control.unplugged
+        if pulled and not self._pulled:
+            self.vanish(1e9)
+        elif self._pulled and not pulled:
+            with self._lock:
+                self._gone_until = time.perf_counter()
+        self._pulled = pulled
 
     def _apply_schedule(self) -> None:
         now = self.now()

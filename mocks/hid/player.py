@@ -20,6 +20,7 @@ from puppet.drivers.hid.decoder import CompiledReport, Decoder, Slot
 from puppet.drivers.hid.descriptor import parse_descriptor
 from puppet.drivers.hid.profiles import find_profile
 from puppet.drivers.hid.recording import Recording, load_descriptor_source, read_recording
+from puppet.mocks.control import ControlFile
 from puppet.mocks.hid.device import DeviceInfo, MockHidDevice
 from puppet.mocks.hid.encode import denormalize, encode, rest_value
 from puppet.threads import name_this_thread
@@ -168,6 +169,43 @@ def script_events(
             for slot, wave, mask, shift in moving:
                 word |= (denormalize(slot, wave.at(t)) & mask) << shift
             yield t, word.to_bytes(length, "little")
+        k += 1
+
+
+def control_events(
+    rec: Recording,
+    control: ControlFile,
+    device: MockHidDevice,
+    rate_hz: float,
+    profile: str = "auto",
+) -> Iterator[tuple[float, bytes]]:
+    """Reports at ``rate_hz`` with the channels the control file names where it puts them.
+
+    ``"unplugged": true`` in the file unplugs ``device`` until it is set back.
+    """
+    decoder = Decoder(parse_descriptor(rec.descriptor))
+    plans = plan_channels(decoder, find_profile(profile, rec.vendor_id, rec.product_id), True)
+    reports = []
+    for rid, plan in plans.items():
+        compiled = decoder.reports[rid]
+        kinds = {s.index: s for s in plan.slots}
+        slots = [kinds.get(s.index, s) for s in compiled.slots]
+        names = {s.index: n for s, n in zip(plan.slots, plan.names)}
+        reports.append((compiled, slots, names))
+    k = 0
+    while True:
+        unplugged = control.unplugged
+        if unplugged and device.present:
+            device.unplug()
+        elif not unplugged and not device.present:
+            device.replug()
+        for compiled, slots, names in reports:
+            raw = []
+            for slot in slots:
+                name = names.get(slot.index)
+                value = control.value(name, math.nan) if name else math.nan
+                raw.append(rest_value(slot) if math.isnan(value) else denormalize(slot, value))
+            yield k / rate_hz, encode(compiled, raw)
         k += 1
 
 

@@ -14,11 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from puppet.config.schema import Where, opt
+from puppet.mocks.control import ControlFile
 from puppet.mocks.hid.device import MockEndpoint, MockHidBackend
 from puppet.mocks.hid.player import (
     BUNDLED,
     Player,
     Wave,
+    control_events,
     load_any,
     make_device,
     replay_events,
@@ -39,6 +41,10 @@ class HidReplayOptions:
     pid: int | None = opt(None, min=0, max=0xFFFF, doc="product id to announce")
     serial: str = opt("PUPPET-MOCK-0001", doc="serial number to announce")
     product: str = opt("", doc="product string to announce")
+    control: str = opt(
+        "", doc="a JSON file that moves the controls by hand (see mocks/control.py); "
+        "overrides script and recording"
+    )
 
     def check(self, where: Where) -> None:
         if self.file is None and self.device not in BUNDLED:
@@ -62,7 +68,9 @@ class HidReplayMock:
         if o.pid is not None:
             rec.product_id = o.pid
         device = make_device(rec, f"mock://{self.name}".encode(), o.serial, o.product)
-        if o.script or not rec.events:
+        if o.control:
+            events = control_events(rec, ControlFile(o.control), device, o.rate_hz, o.profile)
+        elif o.script or not rec.events:
             events = script_events(rec, o.script, o.rate_hz, o.profile)
         else:
             events = replay_events(rec, o.speed, o.loop)
