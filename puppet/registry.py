@@ -58,6 +58,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "play": "puppet.take.play_cli",
         "bench": "puppet.benchmarks.cli",
         "rig": "puppet.character.cli",
+        "calibrate": "puppet.calibrate.cli",
     },
     "mockserver": {
         "dynamixel": "puppet.mocks.dynamixel.server:DynamixelBusMock",

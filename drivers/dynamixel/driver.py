@@ -29,6 +29,7 @@ from puppet.driver import DriverBase
 from puppet.drivers.dynamixel.cycles import ReadCycle, make_cycle
 from puppet.drivers.dynamixel.lifecycle import discover, probe
 from puppet.drivers.dynamixel.link import Link, LinkError
+from puppet.drivers.dynamixel.models import MODELS
 from puppet.drivers.dynamixel.options import FIELDS, DynamixelOptions, JointCalibration, parse_ids
 from puppet.drivers.dynamixel.port import open_port_handler, resolve_port, warn_latency
 from puppet.drivers.dynamixel.servo import Servos, _sample
@@ -40,6 +41,12 @@ __all__ = ["FIELDS", "DynamixelDriver", "DynamixelOptions", "JointCalibration", 
 
 class DynamixelDriver(DriverBase):
     Options = DynamixelOptions
+
+    @classmethod
+    def tick_scale(cls, model: str) -> tuple[float, float] | None:
+        """(ticks at the model's centre, ticks per turn) of a named model; None for "auto"."""
+        m = MODELS.get(model)
+        return None if m is None else (float(m.center), float(m.ticks_per_rev))
 
     def __init__(self, name: str, options: DynamixelOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)

@@ -33,8 +33,9 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("contract", ("puppet.driver", "puppet.health", "puppet.outputs.safety")),
     ("rig", ("puppet.rig", "puppet.deform.lattice")),
     ("files", ("puppet.io", "puppet.take", "puppet.character")),
-    ("config", ("puppet.config", "puppet.character.rig")),  # a character file as a rig config
-    ("stages", ("puppet.mapping", "puppet.ik", "puppet.deform", "puppet.dynamics",
+    ("config", ("puppet.config", "puppet.character.rig", "puppet.calibrate.writeback")),  # a character file as a rig config
+    ("stages", ("puppet.mapping", "puppet.ik", "puppet.calibrate.capture",
+                "puppet.calibrate.propose", "puppet.deform", "puppet.dynamics",
                 "puppet.view.config",
                 "puppet.view.camera", "puppet.view.interp", "puppet.view.mesh")),
     ("sinks", ("puppet.sink",)),  # a sink is handed the built config and skeleton
@@ -43,7 +44,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
                  "puppet.take.resolve", "puppet.take.recorder")),
     ("daemon", ("puppet.daemon",)),
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
-             "puppet.view.cli", "puppet.character.cli")),
+             "puppet.view.cli", "puppet.character.cli", "puppet.calibrate")),
 )  # fmt: skip
 ROOT_PACKAGE_LAYER = "base"  # puppet/__init__.py itself
 
