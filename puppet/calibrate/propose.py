@@ -76,11 +76,16 @@ def propose_range(
     one_sided = min(rest.centre - sweep.minimum, sweep.maximum - rest.centre) < ONE_SIDED * span
     if one_sided:
         # the rest end maps to out_min: a released trigger closes the jaw
+        # the rest itself (past its jitter) is the rest end: released reads exactly out_min
         near_top = sweep.maximum - rest.centre < rest.centre - sweep.minimum
-        in_min, in_max = (hi, lo) if near_top else (lo, hi)
+        jitter = 2.0 * rest.noise
+        if near_top:
+            in_min, in_max = min(rest.centre - jitter, hi), lo
+        else:
+            in_min, in_max = max(rest.centre + jitter, lo), hi
         center = None
         deadband = 0.0  # a deadband sits around the midpoint: it would cut a trigger's middle
-        half_in = (hi - lo) / 2
+        half_in = abs(in_max - in_min) / 2
     else:
         centre = min(max(rest.centre, lo + 1e-9 * span), hi - 1e-9 * span)
         in_min, in_max = (hi, lo) if descending else (lo, hi)

@@ -69,15 +69,48 @@ def _split_key(text: str) -> tuple[str, ...]:
     return tuple(part.strip().strip("\"'") for part in text.split("."))
 
 
+def _top_level(lines: list[str]) -> list[bool]:
+    """Which lines start outside any string, array or inline table (where a key or header can be)."""
+    top: list[bool] = []
+    depth = 0
+    ml = ""  # the delimiter of the multi-line string we are in
+    for line in lines:
+        top.append(depth == 0 and not ml)
+        k, n = 0, len(line)
+        while k < n:
+            if ml:
+                if ml == '"""' and line[k] == "\\":
+                    k += 2
+                    continue
+                if line.startswith(ml, k):
+                    ml, k = "", k + 3
+                    continue
+                k += 1
+                continue
+            c = line[k]
+            if c == "#":
+                break
+            if line.startswith('"""', k) or line.startswith("'''", k):
+                ml, k = line[k : k + 3], k + 3
+                continue
+            if c in "\"'":
+                k += 1
+                while k < n and line[k] != c:
+                    k += 2 if c == '"' and line[k] == "\\" else 1
+                k += 1
+                continue
+            if c in "[{":
+                depth += 1
+            elif c in "]}":
+                depth = max(0, depth - 1)
+            k += 1
+    return top
+
+
 def _sections(lines: list[str]) -> list[_Section]:
     found = [_Section((), False, -1, len(lines))]
-    in_multiline = False
-    for n, line in enumerate(lines):
-        if line.count('"""') % 2 or line.count("'''") % 2:
-            in_multiline = not in_multiline
-        if in_multiline:
-            continue
-        m = _HEADER.match(line)
+    for n, (line, top) in enumerate(zip(lines, _top_level(lines))):
+        m = _HEADER.match(line) if top else None
         if m:
             found[-1].end = n
             found.append(_Section(_split_key(m.group(2)), m.group(1) == "[[", n, len(lines)))
@@ -103,8 +136,9 @@ def _entry(sections: list[_Section], array: str, index: int) -> list[_Section]:
 
 
 def _find_key(lines: list[str], sec: _Section, key: str) -> int:
+    top = _top_level(lines)
     for n in range(sec.start + 1, sec.end):
-        m = _KEYLINE.match(lines[n])
+        m = _KEYLINE.match(lines[n]) if top[n] else None
         if m and m.group(2).strip("\"'") == key:
             return n
     return -1
@@ -113,9 +147,10 @@ def _find_key(lines: list[str], sec: _Section, key: str) -> int:
 def _last_value_line(lines: list[str], sec: _Section) -> int:
     """The line after which a new key goes: the last that is neither blank nor a comment."""
     last = sec.start
+    top = _top_level(lines)
     for n in range(sec.start + 1, sec.end):
         stripped = lines[n].strip()
-        if stripped and not stripped.startswith("#"):
+        if not top[n] or (stripped and not stripped.startswith("#")):
             last = n
     return last
 
