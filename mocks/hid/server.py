@@ -42,8 +42,9 @@ class HidReplayOptions:
     serial: str = opt("PUPPET-MOCK-0001", doc="serial number to announce")
     product: str = opt("", doc="product string to announce")
     control: str = opt(
-        "", doc="a JSON file that moves the controls by hand (see mocks/control.py); "
-        "overrides script and recording"
+        "",
+        doc="a JSON file that moves the controls by hand (see mocks/control.py); "
+        "overrides script and recording",
     )
 
     def check(self, where: Where) -> None:

@@ -27,9 +27,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("config", type=Path, help="the config file to calibrate")
     p.add_argument("--device", metavar="NAME", help="only the bindings of this device")
-    p.add_argument(
-        "--zero", action="store_true", help="zero a Dynamixel waldo (needs --device)"
-    )
+    p.add_argument("--zero", action="store_true", help="zero a Dynamixel waldo (needs --device)")
     p.add_argument("--yes", action="store_true", help="write without asking at the end")
     p.set_defaults(func=cmd_calibrate)
 

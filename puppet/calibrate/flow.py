@@ -115,7 +115,7 @@ def hint(channel: str) -> str:
 def _bar(x: float, lo: float, hi: float, width: int = 30) -> str:
     if not math.isfinite(x) or not hi > lo:
         return "[" + " " * width + "]"
-    k = int(round((min(max(x, lo), hi) - lo) / (hi - lo) * (width - 1)))
+    k = round((min(max(x, lo), hi) - lo) / (hi - lo) * (width - 1))
     return "[" + "-" * k + "|" + "-" * (width - 1 - k) + "]"
 
 
@@ -194,7 +194,9 @@ def calibrate_ranges(
         )
     skipped_multi = [b.target for b in config.bindings if not b.channel]
     if skipped_multi:
-        term.say(f"(bindings that mix several inputs are left as they are: {', '.join(skipped_multi)})")
+        term.say(
+            f"(bindings that mix several inputs are left as they are: {', '.join(skipped_multi)})"
+        )
     seen: dict[str, RangeProposal] = {}
     results: list[RangeResult] = []
     for n, (i, b) in enumerate(todo, 1):
@@ -204,7 +206,9 @@ def calibrate_ranges(
         term.say(f"\n[{n}/{len(todo)}] {b.channel} → {b.target}")
         if b.channel in seen:
             term.say("  the same channel as before: its capture is used again")
-            p = replace(seen[b.channel], out_min=_out_range(b, config)[0], out_max=_out_range(b, config)[1])
+            p = replace(
+                seen[b.channel], out_min=_out_range(b, config)[0], out_max=_out_range(b, config)[1]
+            )
             results.append(RangeResult(i, b, p, range_edits(b, p)))
             continue
         result = _one_range(config, session, term, i, b, dev)
@@ -225,19 +229,15 @@ def _one_range(
     while True:
         term.ask(f"  let go of {hint(ch)} and press Enter ")
         session.begin([ch])
-        term.live(lambda: f"resting… {session.latest(ch):+.4f}", max_s=REST_S, enter=False, check=check)
+        term.live(
+            lambda: f"resting… {session.latest(ch):+.4f}", max_s=REST_S, enter=False, check=check
+        )
         rest_rec = session.end()[ch]
-        term.say(f"  now move {hint(ch)} through its whole range a few times, then let go and press Enter")
+        term.say(
+            f"  now move {hint(ch)} through its whole range a few times, then let go and press Enter"
+        )
         session.begin([ch])
-        lo, hi = [math.inf], [-math.inf]
-
-        def show() -> str:
-            x = session.latest(ch)
-            if math.isfinite(x):
-                lo[0], hi[0] = min(lo[0], x), max(hi[0], x)
-            return f"{x:+.4f}  min {lo[0]:+.4f}  max {hi[0]:+.4f}"
-
-        term.live(show, min_s=MIN_SWEEP_S, check=check)
+        term.live(_sweep_line(session, ch), min_s=MIN_SWEEP_S, check=check)
         sweep_rec = session.end()[ch]
         try:
             rest = rest_stats([v for _, v in rest_rec], REST_S)
@@ -268,15 +268,8 @@ def _one_range(
             term.say("            smoothing = " + _inline(p.smoothing_table()))
         else:
             term.say(f"            smoothing: your {b.smoothing.kind} filter is kept")
-        mapped = _mapped(b, p)
         term.say(f"  try it: move {hint(ch)}; the value {b.target} would get (Enter when done)")
-        out_lo, out_hi = sorted((p.out_min, p.out_max))
-
-        def live_mapped() -> str:
-            y = mapped(session.latest(ch), time.monotonic())
-            return f"{b.target} {y:+9.3f} {_bar(y, out_lo, out_hi)}"
-
-        term.live(live_mapped, check=check)
+        term.live(_mapped_line(session, b, p), check=check)
         answer = term.ask("  keep these values? [Y]es, [r]etry, [s]kip, [q]uit ")
         if answer.startswith("r"):
             continue
@@ -285,8 +278,38 @@ def _one_range(
         return RangeResult(i, b, p, range_edits(b, p))
 
 
+def _sweep_line(session: Session, ch: str) -> Callable[[], str]:
+    """The live line while sweeping: the value and the range so far."""
+    lo, hi = math.inf, -math.inf
+
+    def show() -> str:
+        nonlocal lo, hi
+        x = session.latest(ch)
+        if math.isfinite(x):
+            lo, hi = min(lo, x), max(hi, x)
+        return f"{x:+.4f}  min {lo:+.4f}  max {hi:+.4f}"
+
+    return show
+
+
+def _mapped_line(session: Session, b: BindingConfig, p: RangeProposal) -> Callable[[], str]:
+    """The live line while trying a proposal: the target's value and a bar over its range."""
+    mapped = _mapped(b, p)
+    out_lo, out_hi = sorted((p.out_min, p.out_max))
+
+    def show() -> str:
+        y = mapped(session.latest(b.channel), time.monotonic())
+        return f"{b.target} {y:+9.3f} {_bar(y, out_lo, out_hi)}"
+
+    return show
+
+
 def _inline(t: dict[str, Any]) -> str:
-    return "{ " + ", ".join(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v}" for k, v in t.items()) + " }"
+    return (
+        "{ "
+        + ", ".join(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {v}" for k, v in t.items())
+        + " }"
+    )
 
 
 # -- waldo zeroing ----------------------------------------------------------------------------
@@ -315,13 +338,17 @@ def gestures(config: Config, dofs: set[str]) -> list[Gesture]:
         shoulder = f"shoulder_{side}.z"
         if shoulder in dofs:
             sign = _raise_sign(config, f"shoulder_{side}")
-            found.append(Gesture(f"raise the {word} arm to point straight up (90°)", shoulder, 90.0 * sign))
+            found.append(
+                Gesture(f"raise the {word} arm to point straight up (90°)", shoulder, 90.0 * sign)
+            )
         elbow = f"elbow_{side}"
         if elbow in dofs:
             k = sk.dof_names.index(elbow)
             lo, hi = float(sk.lower[k]), float(sk.upper[k])
             sign = 1.0 if abs(hi) >= abs(lo) or not math.isfinite(lo) else -1.0
-            found.append(Gesture(f"bend the {word} elbow to a right angle (90°)", elbow, 90.0 * sign))
+            found.append(
+                Gesture(f"bend the {word} elbow to a right angle (90°)", elbow, 90.0 * sign)
+            )
     return found
 
 
@@ -358,7 +385,7 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
         raise CaptureError(f"--zero is for Dynamixel waldos; {device} uses driver {dev.driver}")
     scale = registry.load("driver", "dynamixel").tick_scale(dev.options.model)
     if scale is None:
-        raise CaptureError(f"device {device}: set model = \"…\" (not auto) to zero it")
+        raise CaptureError(f'device {device}: set model = "…" (not auto) to zero it')
     center, tpr = scale
     ids = _ids(dev.options.ids)
     joints_cfg = dev.options.joints
@@ -375,7 +402,12 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
         def hold(prompt: str) -> dict[int, float]:
             term.ask(prompt)
             session.begin(channels)
-            term.live(lambda: "holding still…", max_s=HOLD_S, enter=False, check=lambda: session.check(device))
+            term.live(
+                lambda: "holding still…",
+                max_s=HOLD_S,
+                enter=False,
+                check=lambda: session.check(device),
+            )
             rec = session.end()
             ticks = {}
             for i, ch in zip(ids, channels):

@@ -21,6 +21,7 @@ MAX_DEADBAND = 0.25
 RESIDUAL_JITTER = 0.001
 MIN_CUTOFF_HZ = (0.5, 10.0)
 FAST_CUTOFF_HZ = 10.0  # the cutoff reached at the sweep's typical fast speed
+MAX_BETA = 100.0
 GEAR_TOLERANCE = 0.25  # a person's "right angle" is not exact
 
 
@@ -131,7 +132,8 @@ def propose_one_euro(
         fc = min(hi, max(lo, fc))
     fc = round_sig(fc, 2)
     v = speed * gain
-    beta = 0.0 if not v > 0 else max(0.0, (FAST_CUTOFF_HZ - fc) / v)
+    # a sweep too slow to measure leaves beta off rather than at infinity
+    beta = 0.0 if not v > 1e-6 else min(MAX_BETA, max(0.0, (FAST_CUTOFF_HZ - fc) / v))
     return fc, round_sig(beta, 2)
 
 
@@ -158,7 +160,7 @@ def propose_zero(ticks: list[float]) -> int:
         raise CaptureError("no position read in the rest pose")
     n = len(finite)
     mid = finite[n // 2] if n % 2 else (finite[n // 2 - 1] + finite[n // 2]) / 2
-    return int(round(mid))
+    return round(mid)
 
 
 def propose_direction(

@@ -196,7 +196,11 @@ def _set_line(lines: list[str], n: int, value: Any) -> None:
 
 
 def _edit_table(
-    lines: list[str], own: _Section, subs: list[_Section], key: str, value: Any,
+    lines: list[str],
+    own: _Section,
+    subs: list[_Section],
+    key: str,
+    value: Any,
     inserts: list[tuple[int, str]],
 ) -> None:
     """Set ``key`` (a scalar, or a mapping merged into a table) in the table ``own``."""

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pexpect
 import pytest
-
-from tests.calibrate.helpers import PAD, WALDO, Hand, spawn, write_config
+from calib_helpers import PAD, WALDO, Hand, spawn, write_config
 
 pytestmark = pytest.mark.slow
 
@@ -45,7 +44,7 @@ def test_unplugged_mid_capture(tmp_path: Path) -> None:
 
 
 def test_a_channel_that_never_moves_can_be_skipped(tmp_path: Path) -> None:
-    c, hand, cfg, before = _start(tmp_path)
+    c, _, cfg, before = _start(tmp_path)
     c.expect("let go of")
     c.sendline("")
     c.expect("whole range")

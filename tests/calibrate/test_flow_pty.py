@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pexpect
 import pytest
+from calib_helpers import PAD, ROOT, WALDO, Hand, spawn, write_config
 
 from puppet.config import load
 from puppet.mapping.bindings import Mapping
-from tests.calibrate.helpers import PAD, ROOT, WALDO, Hand, spawn, write_config
 
 pytestmark = pytest.mark.slow
 
@@ -49,7 +49,9 @@ def test_stick_and_trigger_are_calibrated_and_written_keeping_the_layout(tmp_pat
     c.sendline("")
     c.expect("keep these")
     c.sendline("")
-    _capture(c, hand, "r2", 0.0, {"shape": "triangle", "period_s": 1.0, "amplitude": 0.5, "offset": 0.5})
+    _capture(
+        c, hand, "r2", 0.0, {"shape": "triangle", "period_s": 1.0, "amplitude": 0.5, "offset": 0.5}
+    )
     c.expect("try it")
     c.sendline("")
     c.expect("keep these")

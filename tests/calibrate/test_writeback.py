@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from calib_helpers import RIG
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from puppet.calibrate import writeback
 from puppet.config import load
 from puppet.errors import ConfigError
-from tests.calibrate.helpers import RIG
 
 comment_text = st.text(st.sampled_from("abc xyz-=[]{}#'\"é→0123"), max_size=20)
 space = st.sampled_from(["", " ", "  ", "\t"])
@@ -48,7 +48,9 @@ def layouts(draw: st.DrawFn) -> tuple[str, list[str]]:
     text += "[[mocks]]\n" + kv("name", '"pad"') + kv("kind", '"hid"') + deco()
     if draw(st.booleans()):  # text that looks like tables and keys, inside a string
         quote = draw(st.sampled_from(['"""', "'''"]))
-        text += "[mocks.options]\n" + kv("product", quote + "\n[[bindings]]\ndeadband = 1 # x\n" + quote)
+        text += "[mocks.options]\n" + kv(
+            "product", quote + "\n[[bindings]]\ndeadband = 1 # x\n" + quote
+        )
     text += "[[devices]]\n" + kv("name", '"pad0"') + kv("driver", '"hid"') + deco()
     text += "[devices.options]\n" + kv("path", '"mock:pad"') + deco()
     text += "[[devices]]\n" + kv("name", '"arm"') + kv("driver", '"dynamixel"') + deco()
@@ -58,12 +60,22 @@ def layouts(draw: st.DrawFn) -> tuple[str, list[str]]:
     text += deco()
     for i in draw(st.sets(st.sampled_from([1, 2, 3]))):
         text += f"[devices.options.joints.{i}]\n" + kv("gear_ratio", "2.0") + deco()
-    for target, channel in (("head.y", "pad0/right_x"), ("jaw", "pad0/r2"), ("elbow_l", "arm/2/position")):
-        text += deco() + "[[bindings]]\n" + kv("target", f'"{target}"') + kv("channel", f'"{channel}"')
+    for target, channel in (
+        ("head.y", "pad0/right_x"),
+        ("jaw", "pad0/r2"),
+        ("elbow_l", "arm/2/position"),
+    ):
+        text += (
+            deco() + "[[bindings]]\n" + kv("target", f'"{target}"') + kv("channel", f'"{channel}"')
+        )
         form = draw(st.sampled_from(["inline", "table", "none"]))
         if form == "inline":
-            text += kv("calibrate", "{ in_min = -1.0, in_max = 1.0, out_min = -5.0, out_max = 5.0 }")
-        smoothing = draw(st.sampled_from(["", '{ kind = "ema", alpha = 0.3 }', '{kind="one_euro", beta=0.2}']))
+            text += kv(
+                "calibrate", "{ in_min = -1.0, in_max = 1.0, out_min = -5.0, out_max = 5.0 }"
+            )
+        smoothing = draw(
+            st.sampled_from(["", '{ kind = "ema", alpha = 0.3 }', '{kind="one_euro", beta=0.2}'])
+        )
         if smoothing:
             text += kv("smoothing", smoothing)
         if draw(st.booleans()):
@@ -86,12 +98,18 @@ def binding_edits(draw: st.DrawFn) -> dict[int, dict[str, Any]]:
         if draw(st.booleans()):
             e["deadband"] = draw(st.floats(0, 0.25))
         if draw(st.booleans()):
-            e["smoothing"] = {"kind": "one_euro", "min_cutoff": draw(st.floats(0.5, 10)), "beta": 0.01}
+            e["smoothing"] = {
+                "kind": "one_euro",
+                "min_cutoff": draw(st.floats(0.5, 10)),
+                "beta": 0.01,
+            }
         edits[i] = e
     return edits
 
 
-EDITED = re.compile(r"^\s*(deadband|calibrate|smoothing|in_min|in_max|center|out_min|out_max|zero|direction)\s*=")
+EDITED = re.compile(
+    r"^\s*(deadband|calibrate|smoothing|in_min|in_max|center|out_min|out_max|zero|direction)\s*="
+)
 
 
 def _check_layout_kept(old: str, new: str, comments: list[str]) -> None:
@@ -109,7 +127,9 @@ def _check_layout_kept(old: str, new: str, comments: list[str]) -> None:
 @given(layouts(), binding_edits())
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_binding_edits_keep_the_layout(
-    tmp_path_factory: pytest.TempPathFactory, layout: tuple[str, list[str]], edits: dict[int, dict[str, Any]]
+    tmp_path_factory: pytest.TempPathFactory,
+    layout: tuple[str, list[str]],
+    edits: dict[int, dict[str, Any]],
 ) -> None:
     old, comments = layout
     new = writeback.apply_binding_edits(old, edits)
@@ -126,16 +146,28 @@ def test_binding_edits_keep_the_layout(
             b["deadband"] = e["deadband"]
         if "smoothing" in e:
             old_s = b.get("smoothing", {})
-            b["smoothing"] = {**(old_s if old_s.get("kind") == "one_euro" else {}), **e["smoothing"]}
+            b["smoothing"] = {
+                **(old_s if old_s.get("kind") == "one_euro" else {}),
+                **e["smoothing"],
+            }
     assert got == want
     path = tmp_path_factory.mktemp("wb") / "puppet.toml"
     path.write_text(new)
     load(path)  # through puppet's own loader
 
 
-@given(layouts(), st.dictionaries(st.sampled_from([1, 2, 3]), st.tuples(st.integers(0, 4095), st.sampled_from([-1, 1])), min_size=1))
+@given(
+    layouts(),
+    st.dictionaries(
+        st.sampled_from([1, 2, 3]),
+        st.tuples(st.integers(0, 4095), st.sampled_from([-1, 1])),
+        min_size=1,
+    ),
+)
 @settings(max_examples=80, deadline=None)
-def test_joint_edits_keep_the_layout(layout: tuple[str, list[str]], joints: dict[int, tuple[int, int]]) -> None:
+def test_joint_edits_keep_the_layout(
+    layout: tuple[str, list[str]], joints: dict[int, tuple[int, int]]
+) -> None:
     old, comments = layout
     edits = {i: {"zero": z, "direction": d} for i, (z, d) in joints.items()}
     new = writeback.apply_joint_edits(old, 1, edits)
@@ -157,7 +189,9 @@ def test_the_file_is_backed_up_and_replaced(tmp_path: Path) -> None:
     assert backup == tmp_path / "gamepad.toml.bak" and backup.read_text() == original.text
     assert load(path).bindings[0].deadband == 0.03
     second = writeback.Original.read(path)
-    backup2 = writeback.write(second, writeback.apply_binding_edits(second.text, {0: {"deadband": 0.04}}))
+    backup2 = writeback.write(
+        second, writeback.apply_binding_edits(second.text, {0: {"deadband": 0.04}})
+    )
     assert backup2 != backup and backup.read_text() == original.text  # the first backup is kept
 
 
@@ -168,7 +202,9 @@ def test_a_file_edited_meanwhile_is_not_overwritten(tmp_path: Path) -> None:
     original = writeback.Original.read(path)
     path.write_text(path.read_text() + "\n# my own edit\n")
     with pytest.raises(ConfigError, match="edited meanwhile"):
-        writeback.write(original, writeback.apply_binding_edits(original.text, {0: {"deadband": 0.03}}))
+        writeback.write(
+            original, writeback.apply_binding_edits(original.text, {0: {"deadband": 0.03}})
+        )
     assert path.read_text().endswith("# my own edit\n")
     assert not (tmp_path / "c.toml.bak").exists()
 
