@@ -9,7 +9,7 @@ from typing import Any
 
 from puppet.errors import ConfigError
 
-EPILOG = """examples:
+EPILOG = """example:
   puppet calibrate configs/gamepad.toml --device pad0
   puppet calibrate configs/waldo-arm.toml --device waldo --zero"""
 

@@ -245,7 +245,8 @@ def _one_range(
             if len({round(v, 9) for _, v in sweep_rec + rest_rec}) <= 2 and sweep.span > 0:
                 term.say(f"  {ch} is a button (two values): nothing to calibrate, skipped")
                 return None
-            check_moved(rest, sweep)
+            spec = session.spec(ch)
+            check_moved(rest, sweep, None if spec is None else spec.maximum - spec.minimum)
             check_centre(rest, sweep)
             descending = b.calibrate is not None and b.calibrate.in_min > b.calibrate.in_max
             p = propose_range(
@@ -399,8 +400,14 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             raise DeviceLost(f"device {device} sends nothing: is it plugged in?")
         channels = [f"{device}/{i}/position" for i in ids]
 
+        def angles() -> str:
+            return "  ".join(
+                f"{i}:{math.degrees(session.latest(ch)):+6.1f}°" for i, ch in zip(ids, channels)
+            )
+
         def hold(prompt: str) -> dict[int, float]:
-            term.ask(prompt)
+            term.say(prompt)
+            term.live(angles, check=lambda: session.check(device))
             session.begin(channels)
             term.live(
                 lambda: "holding still…",
@@ -417,7 +424,7 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             return ticks
 
         term.say(REST_DIAGRAM)
-        rest = hold("  hold the waldo in the character's rest pose shown above and press Enter ")
+        rest = hold("  hold the waldo in the character's rest pose shown above and press Enter")
         zeros = {i: propose_zero([t]) for i, t in rest.items()}
         by_dof: dict[str, tuple[int, bool]] = {}
         for b in config.bindings:
@@ -428,7 +435,7 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
         for g in gestures(config, set(by_dof)):
             dxl_id, invert = by_dof[g.dof]
             while True:
-                pose = hold(f"  {g.prompt}, hold it there and press Enter ")
+                pose = hold(f"  {g.prompt}, hold it there and press Enter")
                 servo_delta = (pose[dxl_id] - rest[dxl_id]) * 2 * math.pi / tpr
                 joint_delta = math.radians(-g.degrees if invert else g.degrees)
                 gear = joints_cfg.get(str(dxl_id))

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from puppet.config.model import Config
 from puppet.daemon import Daemon
-from puppet.types import Health, Sample
+from puppet.types import ChannelSpec, Health, Sample
 
 
 class DeviceLost(Exception):
@@ -63,6 +63,15 @@ class Session:
                 st = pump.status()
                 if st.health in (Health.OFFLINE, Health.FAULT) and pump.samples > 0:
                     raise DeviceLost(f"device {device} went {st.health.value} ({st.detail})")
+
+    def spec(self, channel: str) -> ChannelSpec | None:
+        """What the channel's driver says it carries (its nominal range), once it is open."""
+        for pump in self.daemon.pumps:
+            if channel.split("/", 1)[0] == pump.name:
+                for spec in pump.driver.channels():
+                    if spec.id == channel:
+                        return spec
+        return None
 
     def wait_ready(self, device: str, timeout_s: float = 5.0) -> bool:
         """Wait until ``device`` sends samples."""

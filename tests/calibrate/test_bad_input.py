@@ -135,3 +135,30 @@ def test_waldo_unplugged_before_the_pose(tmp_path: Path) -> None:
     c.sendline("")
     c.expect("error: device waldo went offline")
     _finish(c, cfg, before)
+
+
+def test_a_waldo_joint_that_never_moves_can_be_skipped(tmp_path: Path) -> None:
+    cfg, ctl = write_config(tmp_path, WALDO)
+    Hand(ctl).set(**{"4": 10.0})
+    before = cfg.read_text()
+    c = spawn("calibrate", str(cfg), "--device", "waldo", "--zero")
+    c.expect("rest pose")
+    c.sendline("")
+    c.expect("straight up")
+    c.sendline("")  # the hand did not raise the arm
+    c.expect(r"servo 4 \(shoulder_l\.z\): the servo turned only 0\.0°")
+    c.expect(r"\[s\]kip")
+    c.sendline("s")
+    c.expect("back to the rest")
+    c.sendline("q")
+    _finish(c, cfg, before)
+
+
+def test_a_device_that_is_not_there(tmp_path: Path) -> None:
+    cfg, ctl = write_config(tmp_path, PAD)
+    Hand(ctl).set(unplugged=True)
+    before = cfg.read_text()
+    c = spawn("calibrate", str(cfg))
+    c.expect("device pad0 sends nothing: is it plugged in")
+    out = _finish(c, cfg, before)
+    assert c.exitstatus == 1, out
