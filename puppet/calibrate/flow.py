@@ -10,6 +10,7 @@ import math
 import re
 import select
 import sys
+import termios
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -48,7 +49,16 @@ class Terminal:
         self.out.write(text + "\n")
         self.out.flush()
 
+    def drop_typed_ahead(self) -> None:
+        """Forget what was typed before a question (an Enter pressed twice answers nothing)."""
+        try:
+            if self.inp.isatty():
+                termios.tcflush(self.inp.fileno(), termios.TCIFLUSH)
+        except (OSError, ValueError, termios.error):
+            pass
+
     def ask(self, prompt: str) -> str:
+        self.drop_typed_ahead()
         self.out.write(prompt)
         self.out.flush()
         line = self.inp.readline()
@@ -70,23 +80,23 @@ class Terminal:
     ) -> None:
         """Redraw one status line until Enter (after ``min_s``) or ``max_s``."""
         t0 = time.monotonic()
+        pressed = False  # an Enter before min_s ends the step once min_s is reached
         while True:
             check()
             self.out.write("\r  " + render() + "\x1b[K")
             self.out.flush()
             elapsed = time.monotonic() - t0
-            if elapsed >= max_s:
+            if elapsed >= max_s or (pressed and elapsed >= min_s):
                 break
-            ready = select.select([self.inp], [], [], 0.1)[0] if enter else []
+            ready = select.select([self.inp], [], [], 0.1)[0] if enter and not pressed else []
             if ready:
                 line = self.inp.readline()
                 if not line:
                     raise Aborted("end of input")
                 if line.strip().lower() == "q":
                     raise Aborted("quit")
-                if time.monotonic() - t0 >= min_s:
-                    break
-            elif not enter:
+                pressed = True
+            elif not enter or pressed:
                 time.sleep(0.05)
         self.out.write("\n")
         self.out.flush()
@@ -233,6 +243,7 @@ def _one_range(
             lambda: f"resting… {session.latest(ch):+.4f}", max_s=REST_S, enter=False, check=check
         )
         rest_rec = session.end()[ch]
+        term.drop_typed_ahead()
         term.say(
             f"  now move {hint(ch)} through its whole range a few times, then let go and press Enter"
         )
@@ -269,6 +280,7 @@ def _one_range(
             term.say("            smoothing = " + _inline(p.smoothing_table()))
         else:
             term.say(f"            smoothing: your {b.smoothing.kind} filter is kept")
+        term.drop_typed_ahead()
         term.say(f"  try it: move {hint(ch)}; the value {b.target} would get (Enter when done)")
         term.live(_mapped_line(session, b, p), check=check)
         answer = term.ask("  keep these values? [Y]es, [r]etry, [s]kip, [q]uit ")
@@ -406,6 +418,7 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             )
 
         def hold(prompt: str) -> dict[int, float]:
+            term.drop_typed_ahead()
             term.say(prompt)
             term.live(angles, check=lambda: session.check(device))
             session.begin(channels)
