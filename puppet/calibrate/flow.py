@@ -30,6 +30,7 @@ from puppet.calibrate.propose import RangeProposal, propose_direction, propose_r
 from puppet.calibrate.session import DeviceLost, Session
 from puppet.config.model import BindingConfig, CalibrateConfig, Config, SmoothingConfig
 from puppet.mapping.bindings import Mapping
+from puppet.rig.skeleton import DofKind
 
 REST_S = 1.0
 HOLD_S = 0.6
@@ -135,16 +136,14 @@ def _out_range(b: BindingConfig, config: Config) -> tuple[float, float]:
         return (b.calibrate.out_min, b.calibrate.out_max)
     if b.clamp is not None:
         return b.clamp
-    try:
-        sk = config.skeleton()
-        k = sk.dof_names.index(b.target)
+    sk = config.skeleton()
+    k = sk.dof_index.get(b.target)
+    if k is not None:
         lo, hi = float(sk.lower[k]), float(sk.upper[k])
         if math.isfinite(lo) and math.isfinite(hi):
-            if b.unit in ("", "deg"):
+            if sk.dof_kind[k] == DofKind.ROTATION and b.unit in ("", "deg"):
                 lo, hi = math.degrees(lo), math.degrees(hi)
             return (round(lo, 3), round(hi, 3))
-    except (AttributeError, ValueError, IndexError):
-        pass
     return (-1.0, 1.0)
 
 
@@ -412,9 +411,12 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             raise DeviceLost(f"device {device} sends nothing: is it plugged in?")
         channels = [f"{device}/{i}/position" for i in ids]
 
+        ref: dict[int, float] = {}  # the rest pose, once captured: angles are shown from it
+
         def angles() -> str:
             return "  ".join(
-                f"{i}:{math.degrees(session.latest(ch)):+6.1f}°" for i, ch in zip(ids, channels)
+                f"{i}:{math.degrees(session.latest(ch) - ref.get(i, 0.0)):+6.1f}°"
+                for i, ch in zip(ids, channels)
             )
 
         def hold(prompt: str) -> dict[int, float]:
@@ -439,6 +441,8 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
         term.say(REST_DIAGRAM)
         rest = hold("  hold the waldo in the character's rest pose shown above and press Enter")
         zeros = {i: propose_zero([t]) for i, t in rest.items()}
+        ref.update({i: (t - center) * 2 * math.pi / tpr for i, t in rest.items()})
+        term.say("  (servo angles are now shown from the rest pose)")
         by_dof: dict[str, tuple[int, bool]] = {}
         for b in config.bindings:
             for i, ch in zip(ids, channels):

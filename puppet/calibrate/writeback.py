@@ -251,6 +251,11 @@ def _apply_inserts(lines: list[str], inserts: list[tuple[int, str]]) -> str:
     return "".join(out)
 
 
+def _crlf(text: str) -> bool:
+    """Every line ends in CRLF (a Windows editor's file): edit it as LF, give it back as CRLF."""
+    return "\r\n" in text and "\n" not in text.replace("\r\n", "")
+
+
 def apply_binding_edits(text: str, edits: Mapping[int, Edits], file: str = "config") -> str:
     """``text`` with ``[[bindings]]`` number ``i`` given the keys in ``edits[i]``.
 
@@ -258,6 +263,9 @@ def apply_binding_edits(text: str, edits: Mapping[int, Edits], file: str = "conf
     is there, inline or not (a key mapped to None is removed; a ``smoothing``
     of another kind replaces it); a scalar replaces the value. Every other line
     stays as it was: comments, blank lines, spacing, the order of tables."""
+    if _crlf(text):
+        lf = apply_binding_edits(text.replace("\r\n", "\n"), edits, file)
+        return lf.replace("\n", "\r\n")
     lines = text.splitlines(keepends=True)
     sections = _sections(lines)
     inserts: list[tuple[int, str]] = []
@@ -279,6 +287,9 @@ def apply_joint_edits(
 
     A joint's table is edited where it is; a missing one is added after the
     device's last table."""
+    if _crlf(text):
+        lf = apply_joint_edits(text.replace("\r\n", "\n"), device_index, joints, file)
+        return lf.replace("\n", "\r\n")
     lines = text.splitlines(keepends=True)
     sections = _sections(lines)
     entry = _entry(sections, "devices", device_index)

@@ -220,6 +220,18 @@ def test_an_edit_that_makes_the_config_invalid_is_refused(tmp_path: Path) -> Non
     assert path.read_text() == original.text
 
 
+def test_a_crlf_file_stays_crlf() -> None:
+    text = (Path(__file__).parents[2] / "configs" / "gamepad.toml").read_text()
+    crlf = text.replace("\n", "\r\n")
+    new = writeback.apply_binding_edits(
+        crlf, {2: {"deadband": 0.03, "smoothing": {"kind": "one_euro"}}}
+    )
+    assert "\n" not in new.replace("\r\n", "")
+    assert new.replace("\r\n", "\n") == writeback.apply_binding_edits(
+        text, {2: {"deadband": 0.03, "smoothing": {"kind": "one_euro"}}}
+    )
+
+
 def test_the_bundled_configs_round_trip_their_comments() -> None:
     root = Path(__file__).parents[2] / "configs"
     for name in ("gamepad.toml", "waldo-arm.toml", "demo.toml"):
