@@ -34,6 +34,7 @@ from puppet.rig.skeleton import DofKind
 
 REST_S = 1.0
 HOLD_S = 0.6
+HOLD_STILL_DEG = 3.0  # a held pose may wobble this much
 MIN_SWEEP_S = 0.5
 MAX_SWEEP_S = 120.0
 
@@ -420,6 +421,13 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             )
 
         def hold(prompt: str) -> dict[int, float]:
+            while True:
+                try:
+                    return hold_once(prompt)
+                except CaptureError as exc:
+                    term.say(f"  {exc}")
+
+        def hold_once(prompt: str) -> dict[int, float]:
             term.drop_typed_ahead()
             term.say(prompt)
             term.live(angles, check=lambda: session.check(device))
@@ -435,6 +443,11 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
             for i, ch in zip(ids, channels):
                 if not rec[ch]:
                     raise CaptureError(f"servo {i} sent nothing: is it on the bus?")
+                moved = math.degrees(max(v for _, v in rec[ch]) - min(v for _, v in rec[ch]))
+                if moved > HOLD_STILL_DEG:
+                    raise CaptureError(
+                        f"servo {i} moved {moved:.0f}° while the pose was held: hold it still"
+                    )
                 ticks[i] = float(np.median([center + v * tpr / (2 * math.pi) for _, v in rec[ch]]))
             return ticks
 

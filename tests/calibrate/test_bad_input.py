@@ -162,3 +162,21 @@ def test_a_device_that_is_not_there(tmp_path: Path) -> None:
     c.expect("device pad0 sends nothing: is it plugged in")
     out = _finish(c, cfg, before)
     assert c.exitstatus == 1, out
+
+
+def test_a_pose_that_is_not_held_still_is_asked_again(tmp_path: Path) -> None:
+    cfg, ctl = write_config(tmp_path, WALDO)
+    hand = Hand(ctl)
+    hand.set(**{"2": {"shape": "sine", "period_s": 1.0, "amplitude": 20.0}})
+    before = cfg.read_text()
+    c = spawn("calibrate", str(cfg), "--device", "waldo", "--zero")
+    c.expect("rest pose")
+    c.sendline("")
+    c.expect(r"servo 2 moved \d+° while the pose was held: hold it still")
+    c.expect("rest pose")
+    hand.set(**{"2": 0.0})
+    time.sleep(0.2)
+    c.sendline("")
+    c.expect("straight up")
+    c.sendline("q")
+    _finish(c, cfg, before)
