@@ -34,8 +34,8 @@ def register(subparsers: Any) -> None:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from puppet.calibrate.capture import CaptureError
-    from puppet.calibrate.flow import Aborted, Terminal
     from puppet.calibrate.session import DeviceLost
+    from puppet.calibrate.terminal import Aborted, Terminal
     from puppet.calibrate.writeback import Original
     from puppet.config import load
 
@@ -83,7 +83,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _ranges(config: Any, device: str | None, term: Any, text: str, file: str) -> str | None:
-    from puppet.calibrate.flow import calibrate_ranges
+    from puppet.calibrate.ranges import calibrate_ranges
     from puppet.calibrate.session import Session
     from puppet.calibrate.writeback import apply_binding_edits
 
@@ -102,7 +102,7 @@ def _ranges(config: Any, device: str | None, term: Any, text: str, file: str) ->
 
 
 def _zero(config: Any, device: str, term: Any, text: str, file: str) -> str | None:
-    from puppet.calibrate.flow import joint_edits, zero_waldo
+    from puppet.calibrate.waldo import joint_edits, zero_waldo
     from puppet.calibrate.writeback import apply_joint_edits
 
     index, results = zero_waldo(config, device, term)
