@@ -27,6 +27,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("config", type=Path, help="the config file to calibrate")
     p.add_argument("--device", metavar="NAME", help="only the bindings of this device")
+    p.add_argument(
+        "--target",
+        metavar="NAME",
+        action="append",
+        help="only the bindings of this target (head.y); may be given more than once",
+    )
     p.add_argument("--zero", action="store_true", help="zero a Dynamixel waldo (needs --device)")
     p.add_argument("--yes", action="store_true", help="write without asking at the end")
     p.set_defaults(func=cmd_calibrate)
@@ -56,7 +62,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if args.zero:
             text = _zero(config, args.device, term, original.text, str(path))
         else:
-            text = _ranges(config, args.device, term, original.text, str(path))
+            text = _ranges(config, args.device, args.target, term, original.text, str(path))
         if text is None:
             term.say(f"nothing to write: {unchanged}")
             return 0
@@ -82,7 +88,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _ranges(config: Any, device: str | None, term: Any, text: str, file: str) -> str | None:
+def _ranges(
+    config: Any, device: str | None, targets: list[str] | None, term: Any, text: str, file: str
+) -> str | None:
     from puppet.calibrate.ranges import calibrate_ranges
     from puppet.calibrate.session import Session
     from puppet.calibrate.writeback import apply_binding_edits
@@ -90,7 +98,7 @@ def _ranges(config: Any, device: str | None, term: Any, text: str, file: str) ->
     session = Session(config)
     session.start()
     try:
-        results = calibrate_ranges(config, session, term, device)
+        results = calibrate_ranges(config, session, term, device, targets)
     finally:
         session.stop()
     if not results:

@@ -115,17 +115,25 @@ def range_edits(b: BindingConfig, p: RangeProposal) -> dict[str, Any]:
 
 
 def calibrate_ranges(
-    config: Config, session: Session, term: Terminal, device: str | None = None
+    config: Config,
+    session: Session,
+    term: Terminal,
+    device: str | None = None,
+    targets: list[str] | None = None,
 ) -> list[RangeResult]:
-    """Capture every bound channel (of ``device``) in turn; the accepted proposals."""
+    """Capture every bound channel (of ``device``, of ``targets``) in turn; the accepted proposals."""
     todo = [
         (i, b)
         for i, b in enumerate(config.bindings)
-        if b.channel and (device is None or b.channel.split("/", 1)[0] == device)
+        if b.channel
+        and (device is None or b.channel.split("/", 1)[0] == device)
+        and (not targets or b.target in targets)
     ]
     if not todo:
         raise CaptureError(
-            "no binding reads a single channel" + (f" of device {device}" if device else "")
+            "no binding reads a single channel"
+            + (f" of device {device}" if device else "")
+            + (f" for {', '.join(targets)}" if targets else "")
         )
     skipped_multi = [b.target for b in config.bindings if not b.channel]
     if skipped_multi:

@@ -180,3 +180,28 @@ def test_a_pose_that_is_not_held_still_is_asked_again(tmp_path: Path) -> None:
     c.expect("straight up")
     c.sendline("q")
     _finish(c, cfg, before)
+
+
+def test_unknown_device_or_target_is_one_line(tmp_path: Path) -> None:
+    cfg, _ = write_config(tmp_path, PAD)
+    before = cfg.read_text()
+    c = spawn("calibrate", str(cfg), "--device", "pad9")
+    c.expect("a device named 'pad9'")
+    c.expect(pexpect.EOF)
+    c.close()
+    assert c.exitstatus == 2 and "Traceback" not in (c.before or "")
+    c = spawn("calibrate", str(cfg), "--target", "nose")
+    c.expect("no binding reads a single channel for nose")
+    _finish(c, cfg, before)
+    assert c.exitstatus == 1
+
+
+def test_target_picks_the_bindings(tmp_path: Path) -> None:
+    cfg, ctl = write_config(tmp_path, PAD)
+    Hand(ctl).set(r2=0.0)
+    before = cfg.read_text()
+    c = spawn("calibrate", str(cfg), "--target", "jaw")
+    c.expect(r"\[1/1\] pad0/r2 → jaw")
+    c.expect("let go of")
+    c.sendline("q")
+    _finish(c, cfg, before)

@@ -166,7 +166,9 @@ def test_binding_edits_keep_the_layout(
 )
 @settings(max_examples=80, deadline=None)
 def test_joint_edits_keep_the_layout(
-    layout: tuple[str, list[str]], joints: dict[int, tuple[int, int]]
+    tmp_path_factory: pytest.TempPathFactory,
+    layout: tuple[str, list[str]],
+    joints: dict[int, tuple[int, int]],
 ) -> None:
     old, comments = layout
     edits = {i: {"zero": z, "direction": d} for i, (z, d) in joints.items()}
@@ -177,6 +179,16 @@ def test_joint_edits_keep_the_layout(
     for i, e in edits.items():
         table.setdefault(str(i), {}).update(e)
     assert got == want
+    path = tmp_path_factory.mktemp("wb") / "puppet.toml"
+    path.write_text(new)
+    joints = load(path).devices[1].options.joints  # through puppet's own loader
+    assert {
+        int(k): (j.zero, j.direction) for k, j in joints.items() if int(k) in edits
+    } == joints_in(edits)
+
+
+def joints_in(edits: dict[int, dict[str, int]]) -> dict[int, tuple[int, int]]:
+    return {i: (e["zero"], e["direction"]) for i, e in edits.items()}
 
 
 def test_the_file_is_backed_up_and_replaced(tmp_path: Path) -> None:
