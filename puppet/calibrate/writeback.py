@@ -370,9 +370,10 @@ def write(original: Original, text: str) -> Path:
     """Back the file up, then replace it with ``text``; returns the backup's path.
 
     Refuses (ConfigError) when the file changed since it was read: the user's
-    edit wins over the calibration."""
-    path = original.path
-    validate(text, path)
+    edit wins over the calibration. A symlinked config is written through the
+    link (the link stays a link)."""
+    validate(text, original.path)  # as puppet will load it: relative paths from the link's folder
+    path = original.path.resolve()
     try:
         now = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

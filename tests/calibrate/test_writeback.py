@@ -207,6 +207,21 @@ def test_the_file_is_backed_up_and_replaced(tmp_path: Path) -> None:
     assert backup2 != backup and backup.read_text() == original.text  # the first backup is kept
 
 
+def test_a_symlinked_config_stays_a_link(tmp_path: Path) -> None:
+    real = tmp_path / "dotfiles" / "puppet.toml"
+    real.parent.mkdir()
+    text = (Path(__file__).parents[2] / "configs" / "gamepad.toml").read_text()
+    real.write_text(text.replace('file = "demo.toml"', f'file = "{RIG}"'))
+    link = tmp_path / "puppet.toml"
+    link.symlink_to(real)
+    original = writeback.Original.read(link)
+    backup = writeback.write(
+        original, writeback.apply_binding_edits(original.text, {0: {"deadband": 0.03}})
+    )
+    assert link.is_symlink() and load(link).bindings[0].deadband == 0.03
+    assert backup.parent == real.parent
+
+
 def test_a_file_edited_meanwhile_is_not_overwritten(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
     text = (Path(__file__).parents[2] / "configs" / "gamepad.toml").read_text()
