@@ -384,14 +384,26 @@ def write(original: Original, text: str) -> Path:
             hint="it was edited meanwhile; nothing written, calibrate again",
         )  # fmt: skip
     backup = backup_path(path)
-    shutil.copy2(path, backup)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        shutil.copy2(path, backup)
+    except OSError as exc:
+        raise ConfigError(
+            str(backup), "", "a backup beside the config", exc.strerror or str(exc),
+            hint="nothing written",
+        ) from None  # fmt: skip
+    tmp = ""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         shutil.copymode(path, tmp)
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except OSError as exc:
+        raise ConfigError(
+            str(path), "", "a config file we can replace", exc.strerror or str(exc),
+            hint=f"not written; the backup {backup.name} is a copy of it",
+        ) from None  # fmt: skip
+    finally:
+        if tmp:
+            Path(tmp).unlink(missing_ok=True)
     return backup

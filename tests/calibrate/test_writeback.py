@@ -222,6 +222,29 @@ def test_a_symlinked_config_stays_a_link(tmp_path: Path) -> None:
     assert backup.parent == real.parent
 
 
+def test_a_folder_we_cannot_write_is_one_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "c.toml"
+    text = (Path(__file__).parents[2] / "configs" / "gamepad.toml").read_text()
+    path.write_text(text.replace('file = "demo.toml"', f'file = "{RIG}"'))
+    original = writeback.Original.read(path)
+    new = writeback.apply_binding_edits(original.text, {0: {"deadband": 0.03}})
+
+    def denied(*args: object, **kwargs: object) -> None:
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(writeback.os, "replace", denied)
+    with pytest.raises(ConfigError, match="Permission denied"):
+        writeback.write(original, new)
+    assert path.read_text() == original.text
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["c.toml", "c.toml.bak"]  # no temp file left
+    monkeypatch.setattr(writeback.shutil, "copy2", denied)
+    with pytest.raises(ConfigError, match="a backup beside the config"):
+        writeback.write(original, new)
+
+
 def test_a_file_edited_meanwhile_is_not_overwritten(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
     text = (Path(__file__).parents[2] / "configs" / "gamepad.toml").read_text()
