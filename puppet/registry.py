@@ -60,6 +60,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "bench": "puppet.benchmarks.cli",
         "rig": "puppet.character.cli",
         "onboard": "puppet.onboard_cli",
+        "calibrate": "puppet.calibrate.cli",
     },
     "mockserver": {
         "dynamixel": "puppet.mocks.dynamixel.server:DynamixelBusMock",
