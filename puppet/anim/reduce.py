@@ -39,6 +39,40 @@ class Keys:
         return len(self.times)
 
 
+LAWSON_ROUNDS = 6  # reweighting rounds that turn a least-squares fit towards minimax
+REMOVAL_PASSES = 3  # passes of key removal with re-fit after the greedy placement
+
+
+def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
+    """Coefficients fitting ``basis @ c ≈ r`` and the worst ``|error| - tol``.
+
+    Least squares first; when that overshoots, Lawson's reweighting (weights
+    grow where the error relative to the tolerance is large) moves the fit
+    towards the minimax one, which spans longer segments at the same bound.
+    The best fit found is returned, each candidate checked on every sample.
+    """
+    scale = 1.0 / np.maximum(tol, 1e-12 + 1e-9 * float(np.max(np.abs(r), initial=0.0)))
+    w = np.ones(len(r))
+    best: tuple[Array, float] | None = None
+    for _ in range(LAWSON_ROUNDS + 1):
+        sw = np.sqrt(w)
+        sol, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
+        res = np.abs(r - basis @ sol)
+        excess = float(np.max(res - tol))
+        if best is None or excess < best[1]:
+            best = (sol, excess)
+        if excess <= 0.0:
+            break
+        rel = res * scale
+        w = w * rel
+        total = float(np.sum(w))
+        if not np.isfinite(total) or total <= 0:
+            break
+        w = w / total * len(w) + 1e-12
+    assert best is not None
+    return best
+
+
 def _fit(
     t: Array, y: Array, a: int, b: int, p0: float, tol: Array
 ) -> tuple[float, float, float, float]:
@@ -47,8 +81,8 @@ def _fit(
     The excess is the largest ``|error| - tol`` over the segment's samples: the
     fit is within the (per-sample) tolerance when it is ≤ 0.
 
-    The end value ``p_b`` is free (least squares together with both tangents),
-    so noisy samples do not pin every key to a noisy value; its error, like
+    The end value ``p_b`` is free (fitted together with both tangents), so
+    noisy samples do not pin every key to a noisy value; its error, like
     every other sample's, is inside the checked bound.
     """
     h = t[b] - t[a]
@@ -60,13 +94,90 @@ def _fit(
     h00 = 2 * u3 - 3 * u2 + 1
     basis = np.stack([(u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2, (u3 - u2) * h], axis=1)
     r = y[a : b + 1] - h00 * p0
-    gram = basis.T @ basis
-    try:
-        sol = np.linalg.solve(gram, basis.T @ r)
-    except np.linalg.LinAlgError:
-        sol, *_ = np.linalg.lstsq(basis, r, rcond=None)
-    err = float(np.max(np.abs(r - basis @ sol) - tol[a : b + 1]))
+    sol, err = _solve(basis, r, tol[a : b + 1])
     return float(sol[0]), float(sol[1]), float(sol[2]), err
+
+
+def _span_fit(
+    t: Array, y: Array, knots: list[int], free_first: bool, free_last: bool, p: Array, tol: Array
+) -> tuple[Array, Array, Array, float]:
+    """Re-fit consecutive segments between ``knots`` (sample indices) together.
+
+    Every value between the ends and every tangent is free; an end value is
+    free when it is the channel's own end, else held at ``p`` (it is shared
+    with the segment beyond). Returns (values, out tangents, in tangents, worst
+    excess) at the knots; a knot's in tangent at the first and out tangent at
+    the last are not part of the span (returned as 0).
+    """
+    a, z = knots[0], knots[-1]
+    n_seg = len(knots) - 1
+    free = [free_first] + [True] * (len(knots) - 2) + [free_last]
+    col_of_value = {}
+    cols = 0
+    for k, f in enumerate(free):
+        if f:
+            col_of_value[k] = cols
+            cols += 1
+    tan0 = cols  # then per segment: out tangent of its start, in tangent of its end
+    cols += 2 * n_seg
+    rows = z - a + 1
+    basis = np.zeros((rows, cols))
+    r = y[a : z + 1].astype(float).copy()
+    for s in range(n_seg):
+        i, j = knots[s], knots[s + 1]
+        h = t[j] - t[i]
+        lo = i - a if s == 0 else i - a + 1  # a shared knot's sample belongs to one segment
+        idx = np.arange(lo, j - a + 1)
+        u = (t[idx + a] - t[i]) / h
+        u2, u3 = u * u, u * u * u
+        h00, h01 = 2 * u3 - 3 * u2 + 1, -2 * u3 + 3 * u2
+        for k, hk in ((s, h00), (s + 1, h01)):
+            if free[k]:
+                basis[idx, col_of_value[k]] += hk
+            else:
+                r[idx] -= hk * p[k]
+        basis[idx, tan0 + 2 * s] = (u3 - 2 * u2 + u) * h
+        basis[idx, tan0 + 2 * s + 1] = (u3 - u2) * h
+    sol, err = _solve(basis, r, tol[a : z + 1])
+    values = np.array([sol[col_of_value[k]] if free[k] else p[k] for k in range(len(knots))])
+    outs = np.zeros(len(knots))
+    ins = np.zeros(len(knots))
+    outs[:-1] = sol[tan0::2]
+    ins[1:] = sol[tan0 + 1 :: 2]
+    return values, outs, ins, err
+
+
+def _remove_keys(t: Array, y: Array, tol: Array, keys: Keys) -> Keys:
+    """Iterative key removal: drop a key where re-fitting its neighbourhood
+    (two segments each side, merged at the key) keeps every sample in bounds."""
+    kt = [int(i) for i in np.searchsorted(t, keys.times)]
+    kv, ki, ko = list(keys.values), list(keys.in_tangents), list(keys.out_tangents)
+    last = len(t) - 1
+    for _ in range(REMOVAL_PASSES):
+        removed = False
+        j = 1
+        while j < len(kt) - 1:
+            lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+            span = [k for k in range(lo, hi + 1) if k != j]
+            knots = [kt[k] for k in span]
+            p = np.array([kv[k] for k in span])
+            v, o, i_, err = _span_fit(
+                t, y, knots, knots[0] == 0 and kt[0] == 0, knots[-1] == last, p, tol
+            )
+            if err <= 0.0:
+                for m, k in enumerate(span):
+                    kv[k] = float(v[m])
+                    if m < len(span) - 1:
+                        ko[k] = float(o[m])
+                    if m > 0:
+                        ki[k] = float(i_[m])
+                del kt[j], kv[j], ki[j], ko[j]
+                removed = True
+            else:
+                j += 1
+        if not removed:
+            break
+    return Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko))
 
 
 def reduce_channel(
@@ -127,7 +238,8 @@ def reduce_channel(
         key_t.append(best)
         a = best
     outs.append(0.0)
-    return Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
+    keys = Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
+    return _remove_keys(t, y, tol, keys) if len(keys) > 2 else keys
 
 
 @dataclass(frozen=True)
