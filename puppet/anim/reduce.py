@@ -56,7 +56,8 @@ def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
     best: tuple[Array, float] | None = None
     for _ in range(LAWSON_ROUNDS + 1):
         sw = np.sqrt(w)
-        sol, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
+        fitted, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
+        sol: Array = np.asarray(fitted, dtype=float)
         res = np.abs(r - basis @ sol)
         excess = float(np.max(res - tol))
         if best is None or excess < best[1]:

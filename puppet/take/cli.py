@@ -1,4 +1,4 @@
-"""``puppet take …``: info, import, export, reduce, recover, plot, resolve."""
+"""``puppet take …``: info, import, export, reduce, fill, smooth, recover, plot, resolve."""
 
 from __future__ import annotations
 
@@ -72,6 +72,8 @@ def register(subparsers: Any) -> None:
     red.add_argument("--salvage", action="store_true", help=SALVAGE_HELP)
     red.set_defaults(func=_guard(cmd_reduce))
 
+    add_clean_parsers(sub)
+
     rec = sub.add_parser(
         "recover",
         help="rewrite the intact part of a .partial (crash) or damaged take as a finished take",
@@ -96,6 +98,60 @@ def register(subparsers: Any) -> None:
     res.add_argument("--rate", type=positive, default=None, help="tick rate (default: the take's)")
     res.add_argument("--salvage", action="store_true", help=SALVAGE_HELP)
     res.set_defaults(func=_guard(cmd_resolve))
+
+
+def add_clean_parsers(sub: Any) -> None:
+    """``take fill`` and ``take smooth`` (motion clean-up: puppet/take/fill.py, smooth.py)."""
+    raw = argparse.RawDescriptionHelpFormatter
+    fill = sub.add_parser(
+        "fill",
+        help="fill gaps (stale devices, NaN) with splines; refuses gaps over --max-gap",
+        epilog="example:\n  puppet take fill takes/take-1.mcap --max-gap 0.5 --out filled.mcap",
+        formatter_class=raw,
+    )
+    fill.add_argument("take", type=Path)
+    fill.add_argument("--max-gap", type=positive, required=True, metavar="S")
+    fill.add_argument("--out", type=Path, default=None, help="default: TAKE-filled.mcap")
+    fill.add_argument("--nan-only", action="store_true", help="ignore stale input, fill NaN only")
+    fill.add_argument("--json", action="store_true", help="print the gaps filled as JSON")
+    fill.set_defaults(func=_guard(cmd_fill))
+
+    smooth = sub.add_parser(
+        "smooth",
+        help="zero-phase low-pass of joints (Butterworth or One Euro), rotations as rotations",
+        epilog="example:\n  puppet take smooth takes/take-1.mcap --cutoff 6 --channels head neck",
+        formatter_class=raw,
+    )
+    smooth.add_argument("take", type=Path)
+    smooth.add_argument("--cutoff", type=positive, required=True, metavar="HZ")
+    smooth.add_argument("--method", choices=("butterworth", "one-euro"), default="butterworth")
+    smooth.add_argument("--beta", type=float, default=0.0, help="One Euro speed coefficient")
+    smooth.add_argument(
+        "--channels", nargs="+", default=None, metavar="NAME", help="joints or dofs (default: all)"
+    )
+    smooth.add_argument("--out", type=Path, default=None, help="default: TAKE-smoothed.mcap")
+    smooth.set_defaults(func=_guard(cmd_smooth))
+
+
+def cmd_fill(args: argparse.Namespace) -> int:
+    from puppet.take.fill import GapTooLong, fill_file
+
+    out = args.out or args.take.with_name(args.take.stem + "-filled.mcap")
+    try:
+        report = fill_file(args.take, out, args.max_gap, stale=not args.nan_only)
+    except GapTooLong as exc:
+        print(f"puppet take: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(report, indent=1) if args.json else report["text"])
+    return 0
+
+
+def cmd_smooth(args: argparse.Namespace) -> int:
+    from puppet.take.smooth import smooth_file
+
+    out = args.out or args.take.with_name(args.take.stem + "-smoothed.mcap")
+    print(smooth_file(args.take, out, args.cutoff, args.method, args.channels, args.beta))
+    return 0
 
 
 def _guard(fn: Any) -> Any:
