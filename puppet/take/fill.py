@@ -119,7 +119,7 @@ def channel_joints(config_text: str | None, skeleton: Skeleton) -> dict[str, set
     return result
 
 
-def _stale_masks(take: Take) -> dict[str, npt.NDArray[np.bool_]]:
+def _stale_masks(take: Take, known: set[str]) -> dict[str, npt.NDArray[np.bool_]]:
     """Channel → per frame: not fresh (from the frames and the device health events)."""
     n = len(take.times)
     masks: dict[str, npt.NDArray[np.bool_]] = {}
@@ -131,7 +131,7 @@ def _stale_masks(take: Take) -> dict[str, npt.NDArray[np.bool_]]:
             if 0 <= k < len(names):
                 masks.setdefault(names[k], np.zeros(n, bool))[i] = True
     # Device health: a device not ok from its event until it is ok again.
-    channels = set(take.raw.names) | set(masks)
+    channels = set(take.raw.names) | set(masks) | known
     for f in take.frames:
         if f is not None:
             channels |= set(f[0])
@@ -171,7 +171,7 @@ def find_gaps(take: Take, include_stale: bool = True) -> list[Gap]:
         why[joint] = [(nan, "nan")]
     if include_stale:
         drives = channel_joints(take.header.get("config"), skeleton)
-        for channel, mask in _stale_masks(take).items():
+        for channel, mask in _stale_masks(take, set(drives)).items():
             for joint in drives.get(channel, ()):
                 if joint in bad:
                     bad[joint] |= mask
