@@ -126,18 +126,37 @@ def lowpass(
     cutoff_hz: float,
     method: str = "butterworth",
     beta: float = 0.0,
+    pad: int | None = None,
 ) -> Array:
-    """Zero-phase low-pass of ``x`` along axis 0 by ``method``."""
+    """Zero-phase low-pass of ``x`` along axis 0 by ``method``.
+
+    ``pad``: frames of odd reflection at each end (Butterworth); by default
+    about two cutoff periods, which lets the start-up transient die out.
+    """
     if method == "butterworth":
         b, a = butterworth(cutoff_hz, rate_hz)
-        # Padding of about two cutoff periods lets the start-up transient die out.
-        return filtfilt(b, a, x, pad=max(6, int(2 * rate_hz / cutoff_hz)))
+        n = max(6, int(2 * rate_hz / cutoff_hz)) if pad is None else pad
+        return filtfilt(b, a, x, pad=n)
     if method == "one-euro":
         if not 0 < cutoff_hz < rate_hz / 2:
             raise TakeError(f"--cutoff {cutoff_hz:g} Hz: must be below {rate_hz / 2:g} Hz")
         fwd = one_euro(x, rate_hz, cutoff_hz, beta)
         return np.asarray(one_euro(fwd[::-1], rate_hz, cutoff_hz, beta)[::-1])
     raise TakeError(f"--method {method}: use {' or '.join(METHODS)}")
+
+
+def _pad_rotations(q: Array, n: int) -> Array:
+    """Odd reflection on the manifold: the frame k before the start is ``q0 exp(-log(q0⁻¹ q_k))``."""
+    n = min(n, len(q) - 1)
+    if n <= 0:
+        return q
+
+    def mirror(end: Array, others: Array) -> Array:
+        return qcurve.mul(end, qcurve.conj(qcurve.mul(qcurve.conj(end), others)))
+
+    head = mirror(q[0], q[n:0:-1])
+    tail = mirror(q[-1], q[-2 : -n - 2 : -1])
+    return hemisphere_continuous(np.concatenate([head, q, tail]))
 
 
 def smooth_quaternions(
@@ -147,12 +166,20 @@ def smooth_quaternions(
     method: str = "butterworth",
     beta: float = 0.0,
 ) -> Array:
-    """Unit quaternions ``(n, 4)`` low-passed on the manifold (see the module doc)."""
+    """Unit quaternions ``(n, 4)`` low-passed on the manifold (see the module doc).
+
+    The reference is a low-pass at a quarter of the cutoff, which the filter
+    then passes unchanged, so the result is the residual's low-pass on top of
+    it (exactly the angle's low-pass for a rotation about one axis).
+    """
     qs = hemisphere_continuous(normalize(q))
-    ref = normalize(lowpass(qs, rate_hz, cutoff_hz, method, beta))
-    delta = qcurve.log(qcurve.mul(qcurve.conj(ref), qs))
-    smooth = lowpass(delta, rate_hz, cutoff_hz, method, beta)
-    return normalize(qcurve.mul(ref, qcurve.exp(smooth)))
+    n = min(max(6, int(2 * rate_hz / cutoff_hz)), len(qs) - 1)
+    padded = _pad_rotations(qs, n)
+    ref = normalize(lowpass(padded, rate_hz, cutoff_hz / 4, method, beta, pad=0))
+    delta = qcurve.log(qcurve.mul(qcurve.conj(ref), padded))
+    smooth = lowpass(delta, rate_hz, cutoff_hz, method, beta, pad=0)
+    out = normalize(qcurve.mul(ref, qcurve.exp(smooth)))
+    return np.asarray(out[n : n + len(qs)])
 
 
 def smooth_take(
