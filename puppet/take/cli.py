@@ -313,7 +313,7 @@ def cmd_reduce(args: argparse.Namespace) -> int:
         print(
             f"{summary['keys']} keys for {summary['samples']} samples "
             f"(ratio {summary['ratio']:.1f}:1), max error {summary['max_err_deg']:.4f}°, "
-            f"RMS {summary['rms_err_deg']:.4f}°"
+            f"RMS {summary['rms_err_deg']:.4f}°, max position error {summary['max_err_mm']:.2f} mm"
         )
     return 0
 

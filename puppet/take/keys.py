@@ -3,7 +3,8 @@
 Rotations are bounded by the joint's rotation angle: a ball (or free) joint's
 error at a frame is the angle between its recorded orientation and the one
 its three reduced Euler curves give (quaternion distance), a hinge's is its
-angle error. Each Euler dof is first fitted within the tolerance; a joint
+angle error. The world joint positions' error (FK of recorded and reduced
+joints, millimetres for a rig in metres) is measured and reported beside it. Each Euler dof is first fitted within the tolerance; a joint
 whose combined error exceeds it gets its dofs refitted tighter, down to a
 third of the tolerance, where the bound holds by the triangle inequality
 (the rotation metric is bi-invariant, so three per-axis errors add at most).
@@ -12,6 +13,7 @@ Every bound is checked on every frame, never assumed.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +25,8 @@ from puppet.anim.quat import angle_between, from_euler
 from puppet.anim.reduce import Keys, Reduction, reduce_channel, reduce_channels
 from puppet.errors import TakeError
 from puppet.progress import progress
+from puppet.rig.fk import ForwardKinematics
+from puppet.rig.pose import Pose
 from puppet.rig.skeleton import DofKind, JointKind, Skeleton
 from puppet.take.reader import Take
 
@@ -40,6 +44,7 @@ class TakeReduction:
     rms_err_deg: float
     joint_err_deg: dict[str, float]  # worst angle error per rotating joint
     err_samples: int  # joint-frames behind rms_err_deg
+    max_err_mm: float = 0.0  # worst world joint position error (FK of both), every frame
 
     @property
     def keys(self) -> dict[str, Keys]:
@@ -61,6 +66,7 @@ class TakeReduction:
             "ratio": self.samples / max(self.n_keys, 1),
             "max_err_deg": self.max_err_deg,
             "rms_err_deg": self.rms_err_deg,
+            "max_err_mm": self.max_err_mm,
         }
 
     def values_rad(self, name: str, times: np.ndarray) -> np.ndarray:
@@ -156,7 +162,7 @@ def reduce_take(
         count += errs.size
     if changed:
         rotations = _measured(t, rot, keys)
-    return TakeReduction(
+    red = TakeReduction(
         rotations,
         translations,
         tuple(rot),
@@ -165,6 +171,21 @@ def reduce_take(
         joint_err,
         count,
     )
+    reduced_q = np.column_stack([red.values_rad(d, t) for d in take.dofs])
+    gap = world_positions(skeleton, take.q) - world_positions(skeleton, reduced_q)
+    mm = 1000.0 * float(np.max(np.linalg.norm(gap, axis=-1), initial=0.0))
+    return dataclasses.replace(red, max_err_mm=mm)
+
+
+def world_positions(skeleton: Skeleton, q: np.ndarray) -> np.ndarray:
+    """World joint positions ``(frames, joints, 3)`` of joint values ``(frames, dofs)`` (FK)."""
+    pose, fk = Pose(skeleton), ForwardKinematics(skeleton)
+    out = np.empty((len(q), skeleton.n_joints, 3))
+    for i, row in enumerate(q):
+        np.copyto(pose.q, row)
+        fk.compute(pose)
+        out[i] = pose.world[:, :3, 3]
+    return out
 
 
 def _measured(t: np.ndarray, columns: dict[str, np.ndarray], keys: dict[str, Keys]) -> Reduction:

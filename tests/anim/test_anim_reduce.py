@@ -143,3 +143,28 @@ def test_mocap_clips_meet_ten_to_one_at_a_tenth_of_a_degree(tmp_path: Path) -> N
         assert s["max_err_deg"] <= 0.1
         assert red.translations.max_error <= 0.001
         assert s["ratio"] >= 10.0, (clip.name, s)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 10_000),
+    st.integers(3, 400),
+    st.floats(0.001, 1.0),
+    st.floats(0.0, 0.5),
+)
+def test_reduced_curve_within_tolerance_on_every_sample(
+    seed: int, n: int, tol: float, noise: float
+) -> None:
+    """Mocap-like channels (a smooth random walk plus sensor noise, 120 Hz): the reduced
+    curve (greedy placement, minimax re-fits, key removal) is within the tolerance at
+    every sample, evaluated independently of the reducer."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 120.0
+    walk = np.cumsum(np.cumsum(rng.normal(0, 0.05, n)))
+    y = walk + rng.normal(0, noise, n)
+    keys = reduce_channel(t, y, tol)
+    curve = Hermite(keys.times, keys.values, keys.out_tangents, keys.in_tangents)
+    assert float(np.max(np.abs(curve(t) - y))) <= tol + 1e-9 * max(1.0, float(np.max(np.abs(y))))
+    assert np.all(np.diff(keys.times) > 0) and keys.times[0] == t[0]
+    if n > 1 and len(keys) > 1:
+        assert keys.times[-1] == t[-1]

@@ -48,7 +48,8 @@ def test_reduce_json_contract(
     )
     assert code == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) == {"keys", "samples", "ratio", "max_err_deg", "rms_err_deg"}
+    assert set(result) == {"keys", "samples", "ratio", "max_err_deg", "rms_err_deg", "max_err_mm"}
+    assert 0 < result["max_err_mm"] < 20  # world joint positions, measured through FK
     assert isinstance(result["keys"], int) and isinstance(result["samples"], int)
     assert result["max_err_deg"] <= 0.1 and result["rms_err_deg"] <= result["max_err_deg"]
     assert result["ratio"] == pytest.approx(result["samples"] / result["keys"])
