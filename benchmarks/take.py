@@ -15,11 +15,23 @@ Keys (``puppet bench take --json``):
   quaternion distance of a ball joint's orientation). Target ≥ 10:1 at ≤ 0.1°.
 * ``reduce_ratio_30hz_dof_bound`` — the same clips, same run, bounding each
   Euler dof on its own instead (a weaker bound: three dofs' errors add up).
+* ``reduce_max_err_mm_30hz`` — the same reduction's worst world joint position
+  error (FK of recorded and reduced joints), millimetres.
 * ``reduce_samples_per_s`` — reduction throughput on those clips.
+* ``reduce_ratio_120hz`` / ``reduce_max_err_deg_120hz`` / ``reduce_max_err_mm_120hz``
+  — the same at 0.1° on a take recorded at a 120 Hz loop from the built-in
+  demo's mock devices (``puppet run --headless --rate 120 --record``: real
+  device timing and sensor noise, not an upsampled clip). Target ≥ 15:1.
+* ``fill_gap_max_err_deg`` — gaps of 1–5 frames (at most 1/6 s) cut at random
+  (seeded) from every joint of the 30 Hz mocapbank clip, filled by ``take
+  fill``'s splines: the worst joint rotation angle from the recorded one.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -104,7 +116,7 @@ def bench_reduce(quick: bool = False) -> dict[str, float | int]:
     if quick:
         clips = clips[:1]  # the smallest clip: a smoke-test figure, not the headline
     keys = samples = dof_keys = 0
-    worst = 0.0
+    worst = worst_mm = 0.0
     sq = 0.0
     rot_samples = 0
     elapsed = 0.0
@@ -118,20 +130,80 @@ def bench_reduce(quick: bool = False) -> dict[str, float | int]:
             keys += red.n_keys
             samples += red.samples
             worst = max(worst, red.max_err_deg)  # per joint: its rotation angle
+            worst_mm = max(worst_mm, red.max_err_mm)
             sq += red.rms_err_deg**2 * red.err_samples
             rot_samples += red.err_samples
     return {
         "reduce_ratio_30hz": samples / keys,
         "reduce_max_err_deg_30hz": worst,
         "reduce_rms_err_deg_30hz": float(np.sqrt(sq / max(rot_samples, 1))),
+        "reduce_max_err_mm_30hz": worst_mm,
         "reduce_samples_per_s": samples / elapsed,
         "reduce_ratio_30hz_dof_bound": samples / dof_keys,
     }
 
 
+def record_demo_take(directory: Path, seconds: float, rate_hz: float = 120.0) -> Path:
+    """A take of the built-in demo (its mock devices) recorded at ``rate_hz``."""
+    cmd = [sys.executable, "-m", "puppet", "run", "--headless", "--status", "off",
+           "--rate", str(rate_hz), "--duration", str(seconds), "--record", str(directory)]  # fmt: skip
+    subprocess.run(
+        cmd, check=True, capture_output=True, timeout=seconds + 120, env=dict(os.environ)
+    )
+    (path,) = sorted(directory.glob("*.mcap"))
+    return path
+
+
+def bench_reduce_120hz(quick: bool = False) -> dict[str, float | int]:
+    from puppet.take.keys import reduce_take
+
+    with tempfile.TemporaryDirectory() as tmp:
+        take = read_take(record_demo_take(Path(tmp), 4.0 if quick else 20.0))
+        red = reduce_take(take, 0.1, 0.001)
+    return {
+        "reduce_ratio_120hz": red.samples / red.n_keys,
+        "reduce_max_err_deg_120hz": red.max_err_deg,
+        "reduce_max_err_mm_120hz": red.max_err_mm,
+        "reduce_120hz_frames": len(take.times),
+    }
+
+
+def bench_fill() -> dict[str, float | int]:
+    from puppet.take.convert import import_bvh, write_solved_take
+    from puppet.take.fill import fill_take, find_gaps
+    from puppet.take.keys import joint_angle_error, rotation_groups
+
+    clip = BVH_DIR / "mocapbank-sample.bvh"
+    if not clip.exists():
+        return {}
+    rng = np.random.default_rng(19)
+    with tempfile.TemporaryDirectory() as tmp:
+        take = read_take(import_bvh(clip, Path(tmp) / "clip.mcap"))
+        sk = take.skeleton()
+        q = take.q.copy()
+        cut = 0
+        for spec in sk.joints:
+            cols = [take.dofs.index(d) for d, _, _ in spec.dofs() if d in take.dofs]
+            for _ in range(3):
+                a = int(rng.integers(3, len(q) - 8))
+                n = int(rng.integers(1, 6))
+                q[a : a + n, cols] = np.nan
+                cut += n
+        gappy = read_take(write_solved_take(Path(tmp) / "gaps.mcap", sk, take.times, q, name="g"))
+        filled = fill_take(gappy, find_gaps(gappy))
+    worst = 0.0
+    for _joint, order, names in rotation_groups(sk, take.dofs):
+        c = [take.dofs.index(n) for n in names]
+        err = joint_angle_error(order, np.degrees(take.q[:, c]), np.degrees(filled[:, c]))
+        worst = max(worst, float(err.max()))
+    return {"fill_gap_max_err_deg": worst, "fill_gap_frames_cut": cut}
+
+
 def run(quick: bool = False) -> dict[str, float | int]:
     result = bench_record(1.5 if quick else 5.0)
     result.update(bench_reduce(quick))
+    result.update(bench_reduce_120hz(quick))
+    result.update(bench_fill())
     return result
 
 
