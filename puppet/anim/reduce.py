@@ -39,25 +39,34 @@ class Keys:
         return len(self.times)
 
 
-LAWSON_ROUNDS = 6  # reweighting rounds that turn a least-squares fit towards minimax
+LAWSON_ROUNDS = 8  # reweighting rounds that turn a least-squares fit towards minimax
 REMOVAL_PASSES = 3  # passes of key removal with re-fit after the greedy placement
 
 
 def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
     """Coefficients fitting ``basis @ c ≈ r`` and the worst ``|error| - tol``.
 
-    Least squares first; when that overshoots, Lawson's reweighting (weights
-    grow where the error relative to the tolerance is large) moves the fit
-    towards the minimax one, which spans longer segments at the same bound.
-    The best fit found is returned, each candidate checked on every sample.
+    Least squares relative to the tolerance first (weights 1/tol²). Its mean
+    squared relative error is a lower bound for every fit's worst relative
+    error, so when it is above 1 no fit is within bounds and the search stops
+    there. Otherwise Lawson's reweighting (weights grow where the relative
+    error is large) moves the fit towards the minimax one, which spans longer
+    segments at the same bound. The best fit found is returned, each
+    candidate checked on every sample.
     """
-    scale = 1.0 / np.maximum(tol, 1e-12 + 1e-9 * float(np.max(np.abs(r), initial=0.0)))
-    w = np.ones(len(r))
+    floor = max(1e-9 * float(np.max(tol, initial=0.0)), 1e-12)
+    scale = 1.0 / np.maximum(tol, floor)
+    w = scale * scale
+    w = w / float(np.sum(w)) * len(w)
     best: tuple[Array, float] | None = None
-    for _ in range(LAWSON_ROUNDS + 1):
-        sw = np.sqrt(w)
-        fitted, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
-        sol: Array = np.asarray(fitted, dtype=float)
+    for round_ in range(LAWSON_ROUNDS + 1):
+        bw = basis * w[:, None]
+        try:
+            sol: Array = np.asarray(np.linalg.solve(bw.T @ basis, bw.T @ r), dtype=float)
+        except np.linalg.LinAlgError:
+            sw = np.sqrt(w)
+            fitted, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
+            sol = np.asarray(fitted, dtype=float)
         res = np.abs(r - basis @ sol)
         excess = float(np.max(res - tol))
         if best is None or excess < best[1]:
@@ -65,6 +74,8 @@ def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
         if excess <= 0.0:
             break
         rel = res * scale
+        if round_ == 0 and float(np.mean(rel * rel)) > 1.0:
+            break  # even the minimax fit overshoots somewhere
         w = w * rel
         total = float(np.sum(w))
         if not np.isfinite(total) or total <= 0:
