@@ -41,6 +41,7 @@ class Keys:
 
 LAWSON_ROUNDS = 8  # reweighting rounds that turn a least-squares fit towards minimax
 REMOVAL_PASSES = 3  # passes of key removal with re-fit after the greedy placement
+SHARE_ROUNDS = 4  # refits of grouped channels whose shares of the budget add up beyond it
 
 
 def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
@@ -193,7 +194,11 @@ def _remove_keys(t: Array, y: Array, tol: Array, keys: Keys) -> Keys:
 
 
 def reduce_channel(
-    times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float | npt.ArrayLike
+    times: npt.ArrayLike,
+    values: npt.ArrayLike,
+    tolerance: float | npt.ArrayLike,
+    *,
+    thin: bool = True,
 ) -> Keys:
     """Keys whose Hermite curve is within ``tolerance`` of every sample.
 
@@ -251,7 +256,7 @@ def reduce_channel(
         a = best
     outs.append(0.0)
     keys = Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
-    return _remove_keys(t, y, tol, keys) if len(keys) > 2 else keys
+    return _remove_keys(t, y, tol, keys) if thin and len(keys) > 2 else keys
 
 
 @dataclass(frozen=True)
@@ -292,3 +297,109 @@ def reduce_channels(
         count += len(y)
     rms = float(np.sqrt(sq / count)) if count else 0.0
     return Reduction(keys, count, worst, rms)
+
+
+def reduce_group(
+    times: npt.ArrayLike,
+    values: npt.ArrayLike,
+    tolerance: float | npt.ArrayLike,
+    metric: npt.ArrayLike,
+) -> list[Keys]:
+    """Keys for channels ``values (n, k)`` whose combined error ``|metric_i · e_i|`` stays
+    within ``tolerance`` at every sample (``metric (n, k, k)``; the identity bounds the
+    Euclidean norm of the errors).
+
+    Each channel is first reduced alone within a share of the budget, then its keys
+    are thinned by removal with re-fit wherever the combined error stays in bounds:
+    the channels take from the budget what the others leave, frame by frame.
+    """
+    t = np.asarray(times, dtype=float)
+    y = np.asarray(values, dtype=float)
+    mt = np.asarray(metric, dtype=float)
+    n, k = y.shape
+    tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (n,)).copy()
+    if n < 2:
+        z = np.zeros(1)
+        return [Keys(t[:1].copy(), y[:1, c].copy(), z, z.copy()) for c in range(k)]
+    # Each channel alone within a share of the budget (tightened where the shares
+    # add up beyond it), then every channel thinned against the combined error.
+    share = np.repeat(tol[:, None] / np.sqrt(k), k, axis=1)
+    for _ in range(SHARE_ROUNDS):
+        out = [reduce_channel(t, y[:, c], share[:, c], thin=False) for c in range(k)]
+        err = np.column_stack([kc.curve()(t) for kc in out]) - y
+        total = np.linalg.norm(np.einsum("nij,nj->ni", mt, err), axis=1)
+        bad = total > tol
+        if not bad.any():
+            break
+        near = np.unique(np.clip(np.flatnonzero(bad)[:, None] + np.arange(-2, 3), 0, n - 1))
+        share[near] *= 0.9 * np.minimum(tol[near] / np.maximum(total[near], 1e-300), 1.0)[:, None]
+    return _thin_group(t, y, tol, mt, out)
+
+
+def _thin_group(t: Array, y: Array, tol: Array, metric: Array, keys: list[Keys]) -> list[Keys]:
+    """Per channel: drop keys where a local re-fit keeps the combined error in bounds."""
+    err = np.column_stack([k.curve()(t) for k in keys]) - y
+    out = list(keys)
+    last = len(t) - 1
+    for c in range(len(keys)):
+        kt = [int(i) for i in np.searchsorted(t, out[c].times)]
+        kv = list(out[c].values)
+        ki, ko = list(out[c].in_tangents), list(out[c].out_tangents)
+        for _ in range(REMOVAL_PASSES):
+            removed = False
+            j = 1
+            while j < len(kt) - 1:
+                lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+                span = [s for s in range(lo, hi + 1) if s != j]
+                knots = [kt[s] for s in span]
+                p = np.array([kv[s] for s in span])
+                a, z = knots[0], knots[-1]
+                # The channel's own bound: what the others leave of the budget (linearised
+                # per sample as the room along this channel's direction).
+                col = metric[a : z + 1, :, c]
+                others = (
+                    np.einsum("nij,nj->ni", metric[a : z + 1], err[a : z + 1])
+                    - col * err[a : z + 1, c : c + 1]
+                )
+                room = _room(others, col, tol[a : z + 1])
+                local_tol = np.zeros(len(t))
+                local_tol[a : z + 1] = room
+                v, o, i_, _ = _span_fit(
+                    t, y[:, c], knots, knots[0] == 0, knots[-1] == last, p, local_tol
+                )
+                trial = Keys(
+                    t[np.array(knots)],
+                    v,
+                    np.concatenate([[0.0], i_[1:]]),
+                    np.concatenate([o[:-1], [0.0]]),
+                )
+                e_c = trial.curve()(t[a : z + 1]) - y[a : z + 1, c]
+                total = np.linalg.norm(others + col * e_c[:, None], axis=1)
+                if float(np.max(total - tol[a : z + 1])) <= 0.0:
+                    for m_, s in enumerate(span):
+                        kv[s] = float(v[m_])
+                        if m_ < len(span) - 1:
+                            ko[s] = float(o[m_])
+                        if m_ > 0:
+                            ki[s] = float(i_[m_])
+                    del kt[j], kv[j], ki[j], ko[j]
+                    err[a : z + 1, c] = e_c
+                    removed = True
+                else:
+                    j += 1
+            if not removed:
+                break
+        out[c] = Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko))
+    return out
+
+
+def _room(others: Array, col: Array, tol: Array) -> Array:
+    """Per sample: the largest |e| with ``|others + col·e| ≤ tol`` for both signs of e.
+
+    ``|o + c e|² = |o|² + 2 e o·c + e²|c|²``; the worse sign gives
+    ``e = (sqrt((o·c)² + |c|²(tol² - |o|²)) - |o·c|) / |c|²`` (0 when out of room).
+    """
+    oc = np.abs(np.sum(others * col, axis=1))
+    cc = np.maximum(np.sum(col * col, axis=1), 1e-300)
+    disc = oc * oc + cc * (tol * tol - np.sum(others * others, axis=1))
+    return np.asarray(np.maximum((np.sqrt(np.maximum(disc, 0.0)) - oc) / cc, 0.0))

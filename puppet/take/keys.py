@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from puppet.anim.quat import angle_between, from_euler
-from puppet.anim.reduce import Keys, Reduction, reduce_channel, reduce_channels
+from puppet.anim.reduce import Keys, Reduction, reduce_channel, reduce_channels, reduce_group
 from puppet.errors import TakeError
 from puppet.progress import progress
 from puppet.rig.fk import ForwardKinematics
@@ -31,6 +31,7 @@ from puppet.rig.skeleton import DofKind, JointKind, Skeleton
 from puppet.take.reader import Take
 
 TIGHTEN_ROUNDS = 8  # refits before a joint falls back to a third of the tolerance
+LINEAR_MARGIN = 0.995  # the first-order angle a ball joint is keyed against, below the bound
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,37 @@ def rotation_groups(skeleton: Skeleton, dofs: list[str]) -> list[tuple[str, str,
     return groups
 
 
+def _axis_rotations(axis: int, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(n, 3, 3)`` about a coordinate axis (right-handed)."""
+    c, s = np.cos(angles), np.sin(angles)
+    out = np.zeros((len(angles), 3, 3))
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic: y turns z towards x
+    out[:, axis, axis] = 1.0
+    out[:, i, i] = c
+    out[:, j, j] = c
+    out[:, j, i] = s
+    out[:, i, j] = -s
+    return out
+
+
+def angle_metric(order: str, recorded_deg: np.ndarray) -> np.ndarray:
+    """Per frame ``(n, 3, 3)``: Euler errors (deg) → the joint's error rotation vector (deg).
+
+    For ``R = R1(a)·R2(b)·R3(c)`` a small error ``(da, db, dc)`` turns the
+    joint by ``da·x1 + db·R1 x2 + dc·R1 R2 x3`` (``x_k`` the axes): its length
+    is the rotation angle to first order.
+    """
+    n = len(recorded_deg)
+    axes = ["xyz".index(a) for a in order]
+    rad = np.radians(recorded_deg)
+    m = np.zeros((n, 3, 3))
+    frame = np.tile(np.eye(3), (n, 1, 1))
+    for k, ax in enumerate(axes):
+        m[:, :, k] = frame[:, :, ax]
+        frame = frame @ _axis_rotations(ax, rad[:, k])
+    return m
+
+
 def joint_angle_error(order: str, recorded_deg: np.ndarray, reduced_deg: np.ndarray) -> np.ndarray:
     """Per frame, degrees: the rotation between recorded and reduced Euler angles ``(n, k)``."""
     if not order:
@@ -120,9 +152,12 @@ def reduce_take(
         else:
             trans[name] = column
     t = take.times
-    rotations = reduce_channels(t, rot, dict.fromkeys(rot, tolerance_deg))
-    translations = reduce_channels(t, trans, dict.fromkeys(trans, tolerance_m))
     groups = rotation_groups(skeleton, list(rot))
+    # A ball joint's dofs are keyed together (below); the others one by one.
+    together = {n for _, order, names in groups if order and error == "angle" for n in names}
+    alone = {n: y for n, y in rot.items() if n not in together}
+    rotations = reduce_channels(t, alone, dict.fromkeys(alone, tolerance_deg))
+    translations = reduce_channels(t, trans, dict.fromkeys(trans, tolerance_m))
     grouped = {n for _, _, names in groups for n in names}
     groups += [(n, "", [n]) for n in rot if n not in grouped]  # a dof without its joint's others
     changed = False
@@ -135,6 +170,12 @@ def reduce_take(
             order = ""  # each dof on its own, as the per-dof reduction measured it
         recorded = np.column_stack([rot[n] for n in names])
         tol = np.full(len(t), tolerance_deg)  # per frame, shared by the joint's dofs
+        metric = angle_metric(order, recorded) if order and error == "angle" else None
+        if metric is not None:
+            # The joint's dofs keyed against its rotation angle (first order), then checked.
+            for n, k in zip(names, reduce_group(t, recorded, tol * LINEAR_MARGIN, metric)):
+                keys[n] = k
+            changed = True
         for round_ in range(TIGHTEN_ROUNDS + 2):
             reduced = np.column_stack([keys[n].curve()(t) for n in names])
             errs = (
@@ -154,13 +195,17 @@ def reduce_take(
                 tol[near] = np.maximum(tol[near] * 0.9 * tolerance_deg / worst, tolerance_deg / 3)
             else:  # a third everywhere: the bound then holds at every frame
                 tol = np.minimum(tol, tolerance_deg / 3)
-            for n in names:
-                keys[n] = reduce_channel(t, rot[n], tol)
+            if metric is not None and round_ < TIGHTEN_ROUNDS:
+                for n, k in zip(names, reduce_group(t, recorded, tol * LINEAR_MARGIN, metric)):
+                    keys[n] = k
+            else:
+                for n in names:
+                    keys[n] = reduce_channel(t, rot[n], tol)
             changed = True
         joint_err[joint] = worst
         sq += float(np.sum(errs**2))
         count += errs.size
-    if changed:
+    if changed or together:
         rotations = _measured(t, rot, keys)
     red = TakeReduction(
         rotations,
