@@ -333,6 +333,11 @@ def reduce_group(
             break
         near = np.unique(np.clip(np.flatnonzero(bad)[:, None] + np.arange(-2, 3), 0, n - 1))
         share[near] *= 0.9 * np.minimum(tol[near] / np.maximum(total[near], 1e-300), 1.0)[:, None]
+    else:
+        # Shares that add up within the bound by the triangle inequality.
+        reach = np.linalg.norm(mt, axis=1).sum(axis=1)
+        even = tol / np.maximum(reach, 1e-300)
+        out = [reduce_channel(t, y[:, c], even, thin=False) for c in range(k)]
     return _thin_group(t, y, tol, mt, out)
 
 

@@ -168,3 +168,26 @@ def test_reduced_curve_within_tolerance_on_every_sample(
     assert np.all(np.diff(keys.times) > 0) and keys.times[0] == t[0]
     if n > 1 and len(keys) > 1:
         assert keys.times[-1] == t[-1]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 240), st.floats(0.01, 0.5), st.floats(0.0, 0.2))
+def test_grouped_channels_keep_the_combined_bound(
+    seed: int, n: int, tol: float, noise: float
+) -> None:
+    """Three channels keyed against one combined error |M e| (a ball joint's angle):
+    the combined error is within the tolerance at every sample, and no channel's
+    own error exceeds what that allows."""
+    from puppet.anim.reduce import reduce_group
+    from puppet.take.keys import angle_metric
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 120.0
+    y = np.cumsum(np.cumsum(rng.normal(0, 0.3, (n, 3)), axis=0), axis=0) / 10
+    y += rng.normal(0, noise, (n, 3))
+    metric = angle_metric("zxy", y * 20)  # the axes turn as the joint does
+    keys = reduce_group(t, y, tol, metric)
+    err = np.column_stack([k.curve()(t) for k in keys]) - y
+    combined = np.linalg.norm(np.einsum("nij,nj->ni", metric, err), axis=1)
+    assert float(combined.max()) <= tol * (1 + 1e-9) + 1e-12
+    assert all(k.times[0] == t[0] for k in keys)
