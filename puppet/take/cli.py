@@ -1,4 +1,4 @@
-"""``puppet take …``: info, import, export, reduce, fill, smooth, recover, plot, resolve."""
+"""``puppet take …``: info, import, export, reduce, recover, plot, resolve."""
 
 from __future__ import annotations
 
@@ -100,6 +100,20 @@ def register(subparsers: Any) -> None:
     res.set_defaults(func=_guard(cmd_resolve))
 
 
+def _guard(fn: Any) -> Any:
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return int(fn(args))
+        except (ConfigError, DamagedTake, BvhError) as exc:  # bad input: exit 2
+            print(f"puppet take: {exc}", file=sys.stderr)
+            return 2
+        except (TakeError, OSError) as exc:
+            print(f"puppet take: {exc}", file=sys.stderr)
+            return 1
+
+    return run
+
+
 def add_clean_parsers(sub: Any) -> None:
     """``take fill`` and ``take smooth`` (motion clean-up: puppet/take/fill.py, smooth.py)."""
     raw = argparse.RawDescriptionHelpFormatter
@@ -152,20 +166,6 @@ def cmd_smooth(args: argparse.Namespace) -> int:
     out = args.out or args.take.with_name(args.take.stem + "-smoothed.mcap")
     print(smooth_file(args.take, out, args.cutoff, args.method, args.channels, args.beta))
     return 0
-
-
-def _guard(fn: Any) -> Any:
-    def run(args: argparse.Namespace) -> int:
-        try:
-            return int(fn(args))
-        except (ConfigError, DamagedTake, BvhError) as exc:  # bad input: exit 2
-            print(f"puppet take: {exc}", file=sys.stderr)
-            return 2
-        except (TakeError, OSError) as exc:
-            print(f"puppet take: {exc}", file=sys.stderr)
-            return 1
-
-    return run
 
 
 def cmd_info(args: argparse.Namespace) -> int:
