@@ -320,11 +320,11 @@ def check_max_gap(gaps: list[Gap], times: Array, max_gap_s: float, start: float)
 
 
 def _gap_bounds(g: Gap, times: Array) -> tuple[float, float]:
-    """The time without a measurement: from the last good frame before to the first after."""
-    a = times[g.first - 1] if g.first > 0 else times[g.first]
-    b = times[g.last + 1] if g.last + 1 < len(times) else times[g.last]
+    """The time without a measurement: from the first missing frame to the first good
+    frame after it (one frame time past the last missing one at the take's end)."""
     dt = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
-    return float(a) + dt, float(b)  # a one-frame gap lasts one frame time
+    b = times[g.last + 1] if g.last + 1 < len(times) else times[g.last] + dt
+    return float(times[g.first]), float(b)
 
 
 class GapTooLong(TakeError):
