@@ -1,14 +1,22 @@
 """Error-bounded key reduction: samples → a few Hermite keys within a tolerance.
 
-Each channel is fitted greedily, segment by segment: from the last key, the
-next key is the farthest sample such that one cubic Hermite segment between
-them — starting at the previous key's value, with its end value and both
-tangents fitted by least squares — stays within the tolerance at every
-sample it spans. The search grows the segment exponentially, then bisects.
+Each channel is first fitted greedily, segment by segment: from the last key,
+the next key is the farthest sample such that one cubic Hermite segment
+between them — starting at the previous key's value, with its end value and
+both tangents fitted — stays within the tolerance at every sample it spans.
+The fit is least squares relative to the tolerance, then Lawson's
+reweighting towards the minimax fit (longer segments through sensor noise).
+The search grows the segment exponentially, then bisects. Then the placement
+is improved globally by iterative key removal: a key goes where re-fitting
+the segments around it together keeps every sample within the bound.
 A two-sample segment always fits (its end value is the sample), so the bound
 holds by construction: every fit is checked on the samples, never assumed.
-A channel within the tolerance of one value keeps a single key. Tangents are fitted per segment, so a key's in and out tangents
-may differ (broken tangents, as glTF ``CUBICSPLINE`` and editors store them).
+A channel within the tolerance of one value keeps a single key. Tangents are
+fitted per segment, so a key's in and out tangents may differ (broken
+tangents, as glTF ``CUBICSPLINE`` and editors store them).
+
+:func:`reduce_group` keys channels that share one error budget (a ball
+joint's three Euler dofs against its rotation angle).
 """
 
 from __future__ import annotations
@@ -342,60 +350,82 @@ def reduce_group(
 
 
 def _thin_group(t: Array, y: Array, tol: Array, metric: Array, keys: list[Keys]) -> list[Keys]:
-    """Per channel: drop keys where a local re-fit keeps the combined error in bounds."""
+    """Drop keys where a local re-fit keeps the combined error in bounds.
+
+    The channels take turns, one pass each, so none takes the whole budget first.
+    """
     err = np.column_stack([k.curve()(t) for k in keys]) - y
-    out = list(keys)
+    state = [
+        (
+            [int(i) for i in np.searchsorted(t, k.times)],
+            list(k.values),
+            list(k.in_tangents),
+            list(k.out_tangents),
+        )
+        for k in keys
+    ]
+    live = set(range(len(keys)))
+    for _ in range(REMOVAL_PASSES):
+        for c in sorted(live):
+            if not _thin_pass(t, y, tol, metric, err, c, *state[c]):
+                live.discard(c)
+        if not live:
+            break
+    return [
+        Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko)) for kt, kv, ki, ko in state
+    ]
+
+
+def _thin_pass(
+    t: Array,
+    y: Array,
+    tol: Array,
+    metric: Array,
+    err: Array,
+    c: int,
+    kt: list[int],
+    kv: list[float],
+    ki: list[float],
+    ko: list[float],
+) -> bool:
+    """One removal pass over channel ``c``'s keys (edited in place); whether any went."""
     last = len(t) - 1
-    for c in range(len(keys)):
-        kt = [int(i) for i in np.searchsorted(t, out[c].times)]
-        kv = list(out[c].values)
-        ki, ko = list(out[c].in_tangents), list(out[c].out_tangents)
-        for _ in range(REMOVAL_PASSES):
-            removed = False
-            j = 1
-            while j < len(kt) - 1:
-                lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
-                span = [s for s in range(lo, hi + 1) if s != j]
-                knots = [kt[s] for s in span]
-                p = np.array([kv[s] for s in span])
-                a, z = knots[0], knots[-1]
-                # The channel's own bound: what the others leave of the budget (linearised
-                # per sample as the room along this channel's direction).
-                col = metric[a : z + 1, :, c]
-                others = (
-                    np.einsum("nij,nj->ni", metric[a : z + 1], err[a : z + 1])
-                    - col * err[a : z + 1, c : c + 1]
-                )
-                room = _room(others, col, tol[a : z + 1])
-                local_tol = np.zeros(len(t))
-                local_tol[a : z + 1] = room
-                v, o, i_, _ = _span_fit(
-                    t, y[:, c], knots, knots[0] == 0, knots[-1] == last, p, local_tol
-                )
-                trial = Keys(
-                    t[np.array(knots)],
-                    v,
-                    np.concatenate([[0.0], i_[1:]]),
-                    np.concatenate([o[:-1], [0.0]]),
-                )
-                e_c = trial.curve()(t[a : z + 1]) - y[a : z + 1, c]
-                total = np.linalg.norm(others + col * e_c[:, None], axis=1)
-                if float(np.max(total - tol[a : z + 1])) <= 0.0:
-                    for m_, s in enumerate(span):
-                        kv[s] = float(v[m_])
-                        if m_ < len(span) - 1:
-                            ko[s] = float(o[m_])
-                        if m_ > 0:
-                            ki[s] = float(i_[m_])
-                    del kt[j], kv[j], ki[j], ko[j]
-                    err[a : z + 1, c] = e_c
-                    removed = True
-                else:
-                    j += 1
-            if not removed:
-                break
-        out[c] = Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko))
-    return out
+    removed = False
+    j = 1
+    while j < len(kt) - 1:
+        lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+        span = [s for s in range(lo, hi + 1) if s != j]
+        knots = [kt[s] for s in span]
+        p = np.array([kv[s] for s in span])
+        a, z = knots[0], knots[-1]
+        # The channel's own bound: what the others leave of the budget (linearised
+        # per sample as the room along this channel's direction).
+        col = metric[a : z + 1, :, c]
+        others = (
+            np.einsum("nij,nj->ni", metric[a : z + 1], err[a : z + 1])
+            - col * err[a : z + 1, c : c + 1]
+        )
+        local_tol = np.zeros(len(t))
+        local_tol[a : z + 1] = _room(others, col, tol[a : z + 1])
+        v, o, i_, _ = _span_fit(t, y[:, c], knots, knots[0] == 0, knots[-1] == last, p, local_tol)
+        trial = Keys(
+            t[np.array(knots)], v, np.concatenate([[0.0], i_[1:]]), np.concatenate([o[:-1], [0.0]])
+        )
+        e_c = trial.curve()(t[a : z + 1]) - y[a : z + 1, c]
+        total = np.linalg.norm(others + col * e_c[:, None], axis=1)
+        if float(np.max(total - tol[a : z + 1])) <= 0.0:
+            for m_, s in enumerate(span):
+                kv[s] = float(v[m_])
+                if m_ < len(span) - 1:
+                    ko[s] = float(o[m_])
+                if m_ > 0:
+                    ki[s] = float(i_[m_])
+            del kt[j], kv[j], ki[j], ko[j]
+            err[a : z + 1, c] = e_c
+            removed = True
+        else:
+            j += 1
+    return removed
 
 
 def _room(others: Array, col: Array, tol: Array) -> Array:
