@@ -1,4 +1,4 @@
-"""Quaternion curves: the product, log/exp maps and squad (spherical cubic) interpolation.
+"""Quaternions as a Lie group: the product, the inverse (conjugate), the log and exp maps.
 
 Same ``(w, x, y, z)`` convention as :mod:`puppet.anim.quat`. The log map of a
 unit quaternion is its rotation vector halved (``v`` with ``exp(v) = q``), so
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from puppet.anim.quat import hemisphere_continuous, normalize
+from puppet.anim.quat import normalize
 
 Array = npt.NDArray[np.float64]
 
@@ -56,36 +56,3 @@ def exp(v: npt.ArrayLike) -> Array:
     a = np.linalg.norm(va, axis=-1, keepdims=True)
     sinc = np.where(a > 1e-12, np.sin(a) / np.maximum(a, 1e-300), 1.0)
     return np.concatenate([np.cos(a), va * sinc], axis=-1)
-
-
-def squad_controls(q: npt.ArrayLike) -> Array:
-    """Shoemake's inner controls ``s_i = q_i exp(-(log(q_i⁻¹q_{i+1}) + log(q_i⁻¹q_{i-1}))/4)``.
-
-    The ends repeat their key (a zero end tangent's counterpart). Keys are made
-    hemisphere-continuous first.
-    """
-    qa = hemisphere_continuous(normalize(q))
-    prev = np.concatenate([qa[:1], qa[:-1]])
-    nxt = np.concatenate([qa[1:], qa[-1:]])
-    inv = conj(qa)
-    t = log(mul(inv, nxt)) + log(mul(inv, prev))
-    return normalize(mul(qa, exp(-t / 4)))
-
-
-def _slerp_rows(a: Array, b: Array, u: Array) -> Array:
-    d = np.sum(a * b, axis=-1)
-    b = np.where(d[..., None] < 0, -b, b)
-    return normalize(mul(a, exp(log(mul(conj(a), b)) * u[..., None])))
-
-
-def squad(times: npt.ArrayLike, keys: npt.ArrayLike, t: npt.ArrayLike) -> Array:
-    """Squad through unit-quaternion keys at ``times``, evaluated at ``t`` (clamped)."""
-    kt = np.asarray(times, dtype=float)
-    qk = hemisphere_continuous(normalize(keys))
-    s = squad_controls(qk)
-    ta = np.clip(np.asarray(t, dtype=float), kt[0], kt[-1])
-    i = np.clip(np.searchsorted(kt, ta, side="right") - 1, 0, len(kt) - 2)
-    u = (ta - kt[i]) / (kt[i + 1] - kt[i])
-    outer = _slerp_rows(qk[i], qk[i + 1], u)
-    inner = _slerp_rows(s[i], s[i + 1], u)
-    return _slerp_rows(outer, inner, 2 * u * (1 - u))
