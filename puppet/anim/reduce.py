@@ -1,14 +1,22 @@
 """Error-bounded key reduction: samples → a few Hermite keys within a tolerance.
 
-Each channel is fitted greedily, segment by segment: from the last key, the
-next key is the farthest sample such that one cubic Hermite segment between
-them — starting at the previous key's value, with its end value and both
-tangents fitted by least squares — stays within the tolerance at every
-sample it spans. The search grows the segment exponentially, then bisects.
+Each channel is first fitted greedily, segment by segment: from the last key,
+the next key is the farthest sample such that one cubic Hermite segment
+between them — starting at the previous key's value, with its end value and
+both tangents fitted — stays within the tolerance at every sample it spans.
+The fit is least squares relative to the tolerance, then Lawson's
+reweighting towards the minimax fit (longer segments through sensor noise).
+The search grows the segment exponentially, then bisects. Then the placement
+is improved globally by iterative key removal: a key goes where re-fitting
+the segments around it together keeps every sample within the bound.
 A two-sample segment always fits (its end value is the sample), so the bound
 holds by construction: every fit is checked on the samples, never assumed.
-A channel within the tolerance of one value keeps a single key. Tangents are fitted per segment, so a key's in and out tangents
-may differ (broken tangents, as glTF ``CUBICSPLINE`` and editors store them).
+A channel within the tolerance of one value keeps a single key. Tangents are
+fitted per segment, so a key's in and out tangents may differ (broken
+tangents, as glTF ``CUBICSPLINE`` and editors store them).
+
+:func:`reduce_group` keys channels that share one error budget (a ball
+joint's three Euler dofs against its rotation angle).
 """
 
 from __future__ import annotations
@@ -39,6 +47,53 @@ class Keys:
         return len(self.times)
 
 
+LAWSON_ROUNDS = 8  # reweighting rounds that turn a least-squares fit towards minimax
+REMOVAL_PASSES = 3  # passes of key removal with re-fit after the greedy placement
+SHARE_ROUNDS = 4  # refits of grouped channels whose shares of the budget add up beyond it
+
+
+def _solve(basis: Array, r: Array, tol: Array) -> tuple[Array, float]:
+    """Coefficients fitting ``basis @ c ≈ r`` and the worst ``|error| - tol``.
+
+    Least squares relative to the tolerance first (weights 1/tol²). Its mean
+    squared relative error is a lower bound for every fit's worst relative
+    error, so when it is above 1 no fit is within bounds and the search stops
+    there. Otherwise Lawson's reweighting (weights grow where the relative
+    error is large) moves the fit towards the minimax one, which spans longer
+    segments at the same bound. The best fit found is returned, each
+    candidate checked on every sample.
+    """
+    floor = max(1e-9 * float(np.max(tol, initial=0.0)), 1e-12)
+    scale = 1.0 / np.maximum(tol, floor)
+    w = scale * scale
+    w = w / float(np.sum(w)) * len(w)
+    best: tuple[Array, float] | None = None
+    for round_ in range(LAWSON_ROUNDS + 1):
+        bw = basis * w[:, None]
+        try:
+            sol: Array = np.asarray(np.linalg.solve(bw.T @ basis, bw.T @ r), dtype=float)
+        except np.linalg.LinAlgError:
+            sw = np.sqrt(w)
+            fitted, *_ = np.linalg.lstsq(basis * sw[:, None], r * sw, rcond=None)
+            sol = np.asarray(fitted, dtype=float)
+        res = np.abs(r - basis @ sol)
+        excess = float(np.max(res - tol))
+        if best is None or excess < best[1]:
+            best = (sol, excess)
+        if excess <= 0.0:
+            break
+        rel = res * scale
+        if round_ == 0 and float(np.mean(rel * rel)) > 1.0:
+            break  # even the minimax fit overshoots somewhere
+        w = w * rel
+        total = float(np.sum(w))
+        if not np.isfinite(total) or total <= 0:
+            break
+        w = w / total * len(w) + 1e-12
+    assert best is not None
+    return best
+
+
 def _fit(
     t: Array, y: Array, a: int, b: int, p0: float, tol: Array
 ) -> tuple[float, float, float, float]:
@@ -47,8 +102,8 @@ def _fit(
     The excess is the largest ``|error| - tol`` over the segment's samples: the
     fit is within the (per-sample) tolerance when it is ≤ 0.
 
-    The end value ``p_b`` is free (least squares together with both tangents),
-    so noisy samples do not pin every key to a noisy value; its error, like
+    The end value ``p_b`` is free (fitted together with both tangents), so
+    noisy samples do not pin every key to a noisy value; its error, like
     every other sample's, is inside the checked bound.
     """
     h = t[b] - t[a]
@@ -60,17 +115,98 @@ def _fit(
     h00 = 2 * u3 - 3 * u2 + 1
     basis = np.stack([(u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2, (u3 - u2) * h], axis=1)
     r = y[a : b + 1] - h00 * p0
-    gram = basis.T @ basis
-    try:
-        sol = np.linalg.solve(gram, basis.T @ r)
-    except np.linalg.LinAlgError:
-        sol, *_ = np.linalg.lstsq(basis, r, rcond=None)
-    err = float(np.max(np.abs(r - basis @ sol) - tol[a : b + 1]))
+    sol, err = _solve(basis, r, tol[a : b + 1])
     return float(sol[0]), float(sol[1]), float(sol[2]), err
 
 
+def _span_fit(
+    t: Array, y: Array, knots: list[int], free_first: bool, free_last: bool, p: Array, tol: Array
+) -> tuple[Array, Array, Array, float]:
+    """Re-fit consecutive segments between ``knots`` (sample indices) together.
+
+    Every value between the ends and every tangent is free; an end value is
+    free when it is the channel's own end, else held at ``p`` (it is shared
+    with the segment beyond). Returns (values, out tangents, in tangents, worst
+    excess) at the knots; a knot's in tangent at the first and out tangent at
+    the last are not part of the span (returned as 0).
+    """
+    a, z = knots[0], knots[-1]
+    n_seg = len(knots) - 1
+    free = [free_first] + [True] * (len(knots) - 2) + [free_last]
+    col_of_value = {}
+    cols = 0
+    for k, f in enumerate(free):
+        if f:
+            col_of_value[k] = cols
+            cols += 1
+    tan0 = cols  # then per segment: out tangent of its start, in tangent of its end
+    cols += 2 * n_seg
+    rows = z - a + 1
+    basis = np.zeros((rows, cols))
+    r = y[a : z + 1].astype(float).copy()
+    for s in range(n_seg):
+        i, j = knots[s], knots[s + 1]
+        h = t[j] - t[i]
+        lo = i - a if s == 0 else i - a + 1  # a shared knot's sample belongs to one segment
+        idx = np.arange(lo, j - a + 1)
+        u = (t[idx + a] - t[i]) / h
+        u2, u3 = u * u, u * u * u
+        h00, h01 = 2 * u3 - 3 * u2 + 1, -2 * u3 + 3 * u2
+        for k, hk in ((s, h00), (s + 1, h01)):
+            if free[k]:
+                basis[idx, col_of_value[k]] += hk
+            else:
+                r[idx] -= hk * p[k]
+        basis[idx, tan0 + 2 * s] = (u3 - 2 * u2 + u) * h
+        basis[idx, tan0 + 2 * s + 1] = (u3 - u2) * h
+    sol, err = _solve(basis, r, tol[a : z + 1])
+    values = np.array([sol[col_of_value[k]] if free[k] else p[k] for k in range(len(knots))])
+    outs = np.zeros(len(knots))
+    ins = np.zeros(len(knots))
+    outs[:-1] = sol[tan0::2]
+    ins[1:] = sol[tan0 + 1 :: 2]
+    return values, outs, ins, err
+
+
+def _remove_keys(t: Array, y: Array, tol: Array, keys: Keys) -> Keys:
+    """Iterative key removal: drop a key where re-fitting its neighbourhood
+    (two segments each side, merged at the key) keeps every sample in bounds."""
+    kt = [int(i) for i in np.searchsorted(t, keys.times)]
+    kv, ki, ko = list(keys.values), list(keys.in_tangents), list(keys.out_tangents)
+    last = len(t) - 1
+    for _ in range(REMOVAL_PASSES):
+        removed = False
+        j = 1
+        while j < len(kt) - 1:
+            lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+            span = [k for k in range(lo, hi + 1) if k != j]
+            knots = [kt[k] for k in span]
+            p = np.array([kv[k] for k in span])
+            v, o, i_, err = _span_fit(
+                t, y, knots, knots[0] == 0 and kt[0] == 0, knots[-1] == last, p, tol
+            )
+            if err <= 0.0:
+                for m, k in enumerate(span):
+                    kv[k] = float(v[m])
+                    if m < len(span) - 1:
+                        ko[k] = float(o[m])
+                    if m > 0:
+                        ki[k] = float(i_[m])
+                del kt[j], kv[j], ki[j], ko[j]
+                removed = True
+            else:
+                j += 1
+        if not removed:
+            break
+    return Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko))
+
+
 def reduce_channel(
-    times: npt.ArrayLike, values: npt.ArrayLike, tolerance: float | npt.ArrayLike
+    times: npt.ArrayLike,
+    values: npt.ArrayLike,
+    tolerance: float | npt.ArrayLike,
+    *,
+    thin: bool = True,
 ) -> Keys:
     """Keys whose Hermite curve is within ``tolerance`` of every sample.
 
@@ -127,7 +263,8 @@ def reduce_channel(
         key_t.append(best)
         a = best
     outs.append(0.0)
-    return Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
+    keys = Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
+    return _remove_keys(t, y, tol, keys) if thin and len(keys) > 2 else keys
 
 
 @dataclass(frozen=True)
@@ -168,3 +305,136 @@ def reduce_channels(
         count += len(y)
     rms = float(np.sqrt(sq / count)) if count else 0.0
     return Reduction(keys, count, worst, rms)
+
+
+def reduce_group(
+    times: npt.ArrayLike,
+    values: npt.ArrayLike,
+    tolerance: float | npt.ArrayLike,
+    metric: npt.ArrayLike,
+) -> list[Keys]:
+    """Keys for channels ``values (n, k)`` whose combined error ``|metric_i · e_i|`` stays
+    within ``tolerance`` at every sample (``metric (n, k, k)``; the identity bounds the
+    Euclidean norm of the errors).
+
+    Each channel is first reduced alone within a share of the budget, then its keys
+    are thinned by removal with re-fit wherever the combined error stays in bounds:
+    the channels take from the budget what the others leave, frame by frame.
+    """
+    t = np.asarray(times, dtype=float)
+    y = np.asarray(values, dtype=float)
+    mt = np.asarray(metric, dtype=float)
+    n, k = y.shape
+    tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (n,)).copy()
+    if n < 2:
+        z = np.zeros(1)
+        return [Keys(t[:1].copy(), y[:1, c].copy(), z, z.copy()) for c in range(k)]
+    # Each channel alone within a share of the budget (tightened where the shares
+    # add up beyond it), then every channel thinned against the combined error.
+    share = np.repeat(tol[:, None] / np.sqrt(k), k, axis=1)
+    for _ in range(SHARE_ROUNDS):
+        out = [reduce_channel(t, y[:, c], share[:, c], thin=False) for c in range(k)]
+        err = np.column_stack([kc.curve()(t) for kc in out]) - y
+        total = np.linalg.norm(np.einsum("nij,nj->ni", mt, err), axis=1)
+        bad = total > tol
+        if not bad.any():
+            break
+        near = np.unique(np.clip(np.flatnonzero(bad)[:, None] + np.arange(-2, 3), 0, n - 1))
+        share[near] *= 0.9 * np.minimum(tol[near] / np.maximum(total[near], 1e-300), 1.0)[:, None]
+    else:
+        # Shares that add up within the bound by the triangle inequality.
+        reach = np.linalg.norm(mt, axis=1).sum(axis=1)
+        even = tol / np.maximum(reach, 1e-300)
+        out = [reduce_channel(t, y[:, c], even, thin=False) for c in range(k)]
+    return _thin_group(t, y, tol, mt, out)
+
+
+def _thin_group(t: Array, y: Array, tol: Array, metric: Array, keys: list[Keys]) -> list[Keys]:
+    """Drop keys where a local re-fit keeps the combined error in bounds.
+
+    The channels take turns, one pass each, so none takes the whole budget first.
+    """
+    err = np.column_stack([k.curve()(t) for k in keys]) - y
+    state = [
+        (
+            [int(i) for i in np.searchsorted(t, k.times)],
+            list(k.values),
+            list(k.in_tangents),
+            list(k.out_tangents),
+        )
+        for k in keys
+    ]
+    live = set(range(len(keys)))
+    for _ in range(REMOVAL_PASSES):
+        for c in sorted(live):
+            if not _thin_pass(t, y, tol, metric, err, c, *state[c]):
+                live.discard(c)
+        if not live:
+            break
+    return [
+        Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko)) for kt, kv, ki, ko in state
+    ]
+
+
+def _thin_pass(
+    t: Array,
+    y: Array,
+    tol: Array,
+    metric: Array,
+    err: Array,
+    c: int,
+    kt: list[int],
+    kv: list[float],
+    ki: list[float],
+    ko: list[float],
+) -> bool:
+    """One removal pass over channel ``c``'s keys (edited in place); whether any went."""
+    last = len(t) - 1
+    removed = False
+    j = 1
+    while j < len(kt) - 1:
+        lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+        span = [s for s in range(lo, hi + 1) if s != j]
+        knots = [kt[s] for s in span]
+        p = np.array([kv[s] for s in span])
+        a, z = knots[0], knots[-1]
+        # The channel's own bound: what the others leave of the budget (linearised
+        # per sample as the room along this channel's direction).
+        col = metric[a : z + 1, :, c]
+        others = (
+            np.einsum("nij,nj->ni", metric[a : z + 1], err[a : z + 1])
+            - col * err[a : z + 1, c : c + 1]
+        )
+        local_tol = np.zeros(len(t))
+        local_tol[a : z + 1] = _room(others, col, tol[a : z + 1])
+        v, o, i_, _ = _span_fit(t, y[:, c], knots, knots[0] == 0, knots[-1] == last, p, local_tol)
+        trial = Keys(
+            t[np.array(knots)], v, np.concatenate([[0.0], i_[1:]]), np.concatenate([o[:-1], [0.0]])
+        )
+        e_c = trial.curve()(t[a : z + 1]) - y[a : z + 1, c]
+        total = np.linalg.norm(others + col * e_c[:, None], axis=1)
+        if float(np.max(total - tol[a : z + 1])) <= 0.0:
+            for m_, s in enumerate(span):
+                kv[s] = float(v[m_])
+                if m_ < len(span) - 1:
+                    ko[s] = float(o[m_])
+                if m_ > 0:
+                    ki[s] = float(i_[m_])
+            del kt[j], kv[j], ki[j], ko[j]
+            err[a : z + 1, c] = e_c
+            removed = True
+        else:
+            j += 1
+    return removed
+
+
+def _room(others: Array, col: Array, tol: Array) -> Array:
+    """Per sample: the largest |e| with ``|others + col·e| ≤ tol`` for both signs of e.
+
+    ``|o + c e|² = |o|² + 2 e o·c + e²|c|²``; the worse sign gives
+    ``e = (sqrt((o·c)² + |c|²(tol² - |o|²)) - |o·c|) / |c|²`` (0 when out of room).
+    """
+    oc = np.abs(np.sum(others * col, axis=1))
+    cc = np.maximum(np.sum(col * col, axis=1), 1e-300)
+    disc = oc * oc + cc * (tol * tol - np.sum(others * others, axis=1))
+    return np.asarray(np.maximum((np.sqrt(np.maximum(disc, 0.0)) - oc) / cc, 0.0))
