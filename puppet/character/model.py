@@ -154,17 +154,34 @@ class LookAt:
 
 
 @dataclass(frozen=True)
+class SpringCollider:
+    """A VRM spring collider on a joint: a sphere, or a capsule from ``offset`` to ``tail``.
+
+    Offsets are in the joint's world-aligned rest frame (rig axes, metres)."""
+
+    joint: str
+    radius: float
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tail: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class Spring:
-    """A VRM spring chain for secondary motion (consumed by a later stage)."""
+    """A VRM spring chain for secondary motion, in the file's own units.
+
+    ``joints`` run from the first swinging joint to the tail (the last one is
+    not rotated). stiffness, drag, gravity are VRM's per-frame factors (see
+    ``[[dynamics]]`` in docs/dynamics.md for how they become forces); values
+    that VRM 1.0 gives per joint are averaged over the chain's bones."""
 
     name: str
     joints: tuple[str, ...]
     stiffness: float = 1.0
     drag: float = 0.4
     gravity: float = 0.0
-    gravity_dir: tuple[float, float, float] = (0.0, -1.0, 0.0)
+    gravity_dir: tuple[float, float, float] = (0.0, -1.0, 0.0)  # rig frame
     hit_radius: float = 0.0
-    colliders: tuple[int, ...] = ()
+    colliders: tuple[int, ...] = ()  # indices into Character.spring_colliders
 
 
 @dataclass(frozen=True)
@@ -179,7 +196,7 @@ class Character:
     expressions: tuple[Expression, ...] = ()
     look_at: LookAt | None = None
     springs: tuple[Spring, ...] = ()
-    spring_colliders: tuple[Mapping[str, Any], ...] = ()
+    spring_colliders: tuple[SpringCollider, ...] = ()
     conversion: np.ndarray = field(default_factory=lambda: np.eye(4))  # file frame → rig frame
     document: Mapping[str, Any] = field(default_factory=dict)  # the glTF JSON (for export)
     buffers: tuple[bytes, ...] = ()  # the glTF buffers' bytes (for export)

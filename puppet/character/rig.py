@@ -3,10 +3,15 @@
 Each ``[[rig.joints]]`` entry names a joint of the file and overrides its
 ``kind``, ``axis``, ``order``, ``limits`` or ``rest``; parents and offsets come
 from the file. Axes are the rig's (the joint frames are world-aligned at rest).
+
+A VRM's spring bones become ``[[dynamics]]`` chains (``springs = false`` in
+``[rig]`` leaves them out); see :func:`spring_tables` for the units.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +22,7 @@ from puppet.character.model import Character
 from puppet.config.model import JointConfig, RigConfig
 from puppet.config.schema import Where, array_of_tables, parse, reject_unknown, suggest
 
-RIG_KEYS = ("file", "name", "joints")
+RIG_KEYS = ("file", "name", "joints", "springs")
 OVERRIDE_KEYS = ("name", "kind", "axis", "order", "limits", "rest")
 
 
@@ -87,6 +92,101 @@ def character_rig(table: dict[str, Any], where: Where) -> tuple[Character, RigCo
         RigConfig, {"name": rig_name, "joints": list(tables.values())}, Where(str(path), "rig")
     )
     return character, rig
+
+
+#: VRM's spring factors are applied once per frame; they are read at this frame rate.
+VRM_FRAME_HZ = 60.0
+SPRING_MASS = 0.05  # kg per particle: any value, the VRM factors set accelerations
+MOST_DRAG = 0.99  # a dragForce of 1 stops every motion at once: kept just below
+
+
+def spring_tables(character: Character, substep_hz: float = 1000.0) -> list[dict[str, Any]]:
+    """The character's VRM springs as ``[[dynamics]]`` tables (SI units).
+
+    VRM moves a bone's tail each frame by ``(1 − dragForce)`` of its last
+    step, plus ``stiffness·dt`` toward the animated bone direction and
+    ``gravityPower·dt`` along ``gravityDir``. Read at 60 frames a second as a
+    force model on particles of mass m (bones of mean length L):
+
+    * drag = m · 60 · −ln(1 − dragForce): velocity keeps (1 − dragForce) per 1/60 s;
+    * stiffness = m · 60 · stiffness / L: the same pull for a small swing;
+    * gravity_power = 60 · gravityPower (m/s²); radius = hitRadius.
+    """
+    by_name = {j.name: j for j in character.joints}
+    out: list[dict[str, Any]] = []
+    for spring in character.springs:
+        pts = [by_name[n].position for n in spring.joints]
+        mean = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(pts))
+        mean = max(mean / max(len(pts) - 1, 1), 1e-6)
+        k = SPRING_MASS * VRM_FRAME_HZ * spring.stiffness / mean
+        k = min(k, 0.9 * SPRING_MASS * substep_hz**2)  # the explicit spring's stability bound
+        drag = -math.log(1.0 - min(spring.drag, MOST_DRAG)) * SPRING_MASS * VRM_FRAME_HZ
+        g = tuple(float(v) for v in spring.gravity_dir)
+        power = VRM_FRAME_HZ * spring.gravity if any(g) else 0.0
+        table: dict[str, Any] = {
+            "name": _chain_name(spring.name, out),
+            "root": spring.joints[0],
+            "tip": spring.joints[-1],
+            "stiffness": k,
+            "drag": drag,
+            "mass": SPRING_MASS,
+            "gravity_power": power,
+            "gravity_dir": list(g) if any(g) else [0.0, -1.0, 0.0],
+            "radius": spring.hit_radius,
+            "substep_hz": substep_hz,
+        }
+        cols = [character.spring_colliders[c] for c in spring.colliders]
+        if cols:
+            table["colliders"] = [
+                {"joint": c.joint, "radius": c.radius, "offset": list(c.offset)}
+                | ({"shape": "capsule", "tail": list(c.tail)} if c.tail is not None else {})
+                for c in cols
+            ]
+        out.append(table)
+    return out
+
+
+def _chain_name(name: str, taken: list[dict[str, Any]]) -> str:
+    base = name.replace(".", "_") or "spring"
+    names = {t["name"] for t in taken}
+    out, k = base, 1
+    while out in names:
+        k += 1
+        out = f"{base}_{k}"
+    return out
+
+
+def with_springs(
+    data: dict[str, Any], character: Character, rig: dict[str, Any], where: Where
+) -> dict[str, Any]:
+    """``data`` with the VRM's spring chains after the config's own ``[[dynamics]]``.
+
+    A config chain wins: a VRM chain of the same name, or one that swings a
+    joint a config chain swings, is left out.
+    """
+    on = rig.get("springs", True)
+    if not isinstance(on, bool):
+        raise where.key("springs").error("true or false", on)
+    if not on or not character.springs:
+        return data
+    own = data.get("dynamics", [])
+    own = [own] if isinstance(own, dict) else own
+    if not isinstance(own, list) or not all(isinstance(t, dict) for t in own):
+        return data  # the [[dynamics]] parser reports what is wrong with it
+    parent = {j.name: character.joints[j.parent].name for j in character.joints if j.parent >= 0}
+    names = {t.get("name") for t in own}
+    swung: set[str] = set()
+    for t in own:
+        j = t.get("tip")
+        while isinstance(j, str) and j in parent and j != t.get("root"):
+            j = parent[j]
+            swung.add(j)
+    kept = [
+        t
+        for t, s in zip(spring_tables(character), character.springs, strict=True)
+        if t["name"] not in names and not swung & set(s.joints[:-1])
+    ]
+    return {**data, "dynamics": own + kept}
 
 
 def look_at_ik(character: Character) -> dict[str, Any] | None:

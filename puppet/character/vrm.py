@@ -2,7 +2,7 @@
 
 Kept on the character: the humanoid bone map (human bone → joint name, for VMC
 streaming and retargeting), expressions with their morph target binds, lookAt
-and the spring bone chains. VRM 0.x models face −Z; they are turned to face
+and the spring bone chains (read in ``vrm_springs``). VRM 0.x models face −Z; they are turned to face
 +Z like every other character. First-person settings are ignored.
 """
 
@@ -20,9 +20,9 @@ from puppet.character.model import (
     LookAt,
     MorphBind,
     RangeMap,
-    Spring,
     target_name,
 )
+from puppet.character.vrm_springs import spring_nodes0, spring_nodes1, springs0, springs1
 
 #: VRM 0.x preset names → VRM 1.0 expression names.
 VRM0_PRESETS = {
@@ -53,11 +53,13 @@ def load_vrm(path: Path, doc: Document | None = None) -> Character:
     ext = ext if isinstance(ext, dict) else {}
     if isinstance(ext.get("VRMC_vrm"), dict):
         vrm = ext["VRMC_vrm"]
-        base = load_gltf(path, doc=doc, extra_joints=_bone_nodes(vrm, 1))
+        extra = _bone_nodes(vrm, 1) + spring_nodes1(ext.get("VRMC_springBone"))
+        base = load_gltf(path, doc=doc, extra_joints=extra)
         return _vrm1(doc, base, vrm, ext.get("VRMC_springBone"))
     if isinstance(ext.get("VRM"), dict):
         vrm = ext["VRM"]
-        base = load_gltf(path, rotation_y(180.0), doc=doc, extra_joints=_bone_nodes(vrm, 0))
+        extra = _bone_nodes(vrm, 0) + spring_nodes0(doc, vrm)
+        base = load_gltf(path, rotation_y(180.0), doc=doc, extra_joints=extra)
         return _vrm0(doc, base, vrm)
     return load_gltf(path, doc=doc)
 
@@ -135,7 +137,7 @@ def _vrm1(doc: Document, base: Character, vrm: dict[str, Any], spring: Any) -> C
                 Expression(target_name(name), tuple(binds), binary, ob, ol, om, group == "preset")
             )
     look_at = _look_at1(doc, vrm.get("lookAt"), mapping, f"{at}.lookAt")
-    springs, colliders = _springs1(doc, base, spring)
+    springs, colliders = springs1(doc, base, spring)
     return dataclasses.replace(
         base,
         format="vrm1",
@@ -195,57 +197,13 @@ def _look_at1(doc: Document, value: Any, mapping: dict[str, str], at: str) -> Lo
 
 
 def _number(value: Any, default: float) -> float:
-    """A spring parameter: a number, else the spec's default (springs are kept, not checked)."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         return default
     return float(value)
 
 
-def _joint_names(nodes: list[Any], by_node: dict[int, str]) -> tuple[str, ...]:
-    """The joints among ``nodes`` (spring chains may list nodes that are not joints)."""
-    return tuple(
-        by_node[n] for n in nodes if isinstance(n, int) and not isinstance(n, bool) and n in by_node
-    )
-
-
 def _list(value: Any) -> list[Any]:
     return value if isinstance(value, list) else []
-
-
-def _direction(value: Any) -> tuple[float, float, float]:
-    if isinstance(value, list) and len(value) == 3:
-        return (_number(value[0], 0.0), _number(value[1], -1.0), _number(value[2], 0.0))
-    return (0.0, -1.0, 0.0)
-
-
-def _springs1(
-    doc: Document, base: Character, spring: Any
-) -> tuple[tuple[Spring, ...], tuple[dict[str, Any], ...]]:
-    if not isinstance(spring, dict):
-        return (), ()
-    by_node = _node_joint(base)
-    out: list[Spring] = []
-    for i, s in enumerate(_list(spring.get("springs"))):
-        if not isinstance(s, dict):
-            raise doc.fail(f"extensions.VRMC_springBone.springs[{i}]", "an object", s)
-        chain = [j for j in _list(s.get("joints")) if isinstance(j, dict)]
-        names = _joint_names([j.get("node") for j in chain], by_node)
-        first = chain[0] if chain else {}
-        grav_dir = first.get("gravityDir", [0.0, -1.0, 0.0])
-        out.append(
-            Spring(
-                str(s.get("name", f"spring{i}")),
-                names,
-                _number(first.get("stiffness"), 1.0),
-                _number(first.get("dragForce"), 0.5),
-                _number(first.get("gravityPower"), 0.0),
-                _direction(grav_dir),
-                _number(first.get("hitRadius"), 0.0),
-                tuple(int(c) for c in _list(s.get("colliderGroups")) if isinstance(c, int)),
-            )
-        )
-    colliders = tuple(c for c in _list(spring.get("colliders")) if isinstance(c, dict))
-    return tuple(out), colliders
 
 
 def _vrm0(doc: Document, base: Character, vrm: dict[str, Any]) -> Character:
@@ -308,37 +266,13 @@ def _vrm0(doc: Document, base: Character, vrm: dict[str, Any]) -> Character:
             mapping.get("leftEye", ""),
             mapping.get("rightEye", ""),
         )
-    by_node = _node_joint(base)
-    springs: list[Spring] = []
-    secondary = vrm.get("secondaryAnimation", {})
-    for i, s in enumerate(
-        _list(secondary.get("boneGroups")) if isinstance(secondary, dict) else []
-    ):
-        if not isinstance(s, dict):
-            continue
-        names = _joint_names(_list(s.get("bones")), by_node)
-        springs.append(
-            Spring(
-                str(s.get("comment", f"spring{i}")),
-                names,
-                _number(s.get("stiffiness"), 1.0),  # sic: the 0.x schema's spelling
-                _number(s.get("dragForce"), 0.4),
-                _number(s.get("gravityPower"), 0.0),
-                hit_radius=_number(s.get("hitRadius"), 0.02),
-                colliders=tuple(c for c in _list(s.get("colliderGroups")) if isinstance(c, int)),
-            )
-        )
-    colliders = tuple(
-        c
-        for c in (_list(secondary.get("colliderGroups")) if isinstance(secondary, dict) else [])
-        if isinstance(c, dict)
-    )
+    base, springs, colliders = springs0(doc, base, vrm)
     return dataclasses.replace(
         base,
         format="vrm0",
         humanoid=mapping,
         expressions=tuple(expressions),
         look_at=look_at,
-        springs=tuple(springs),
+        springs=springs,
         spring_colliders=colliders,
     )

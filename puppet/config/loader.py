@@ -56,12 +56,13 @@ def from_dict(data: dict[str, Any], source: Path) -> Config:
 
     daemon = parse(DaemonConfig, data.get("daemon", {}), where.key("daemon"))
     from puppet.character.model import is_character_rig
-    from puppet.character.rig import character_rig  # it imports the config model
+    from puppet.character.rig import character_rig, with_springs  # they import the config model
 
     rig_table, rig_where = _rig_table(data.get("rig", {}), where.key("rig"))
     character = None
     if is_character_rig(rig_table):  # a glTF/VRM/URDF figure: the rig comes from the file
         character, rig = character_rig(rig_table, rig_where)
+        data = with_springs(data, character, rig_table, rig_where)  # a VRM's spring bones
     else:
         rig = parse(RigConfig, rig_table, rig_where)
     if not rig.joints:
