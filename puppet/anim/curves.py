@@ -6,6 +6,7 @@
   zero-parameter case of :func:`kochanek_bartels_tangents`): camera tracks'
   ``smooth`` keys; ``Hermite`` with fitted tangents: key reduction
   (:mod:`puppet.anim.reduce`, ``puppet take keys``).
+* ``BetaSpline`` (bias β1, tension β2): camera tracks' ``beta`` keys.
 
 Values may be scalars ``(n,)`` or vectors ``(n, d)``; tangents are in value units
 per second, and every key has an *in* and an *out* tangent. A time-keyed curve is
@@ -264,3 +265,116 @@ def catmull_rom_function(times: ArrayLike, values: ArrayLike) -> Hermite:
     ``smooth``, :mod:`puppet.view.interp`)."""
     inn, out = kochanek_bartels_tangents(times, values)
     return Hermite(times, values, out, inn)
+
+
+def beta_basis_matrix(bias: float = 1.0, tension: float = 0.0) -> Array:
+    """Barsky's uniform cubic Beta-spline basis: rows b₋₂, b₋₁, b₀, b₁; columns 1, u, u², u³.
+
+    ``bias`` (β1 > 0) skews each segment towards one side — the right-hand
+    derivative at a join is β1 times the left-hand one (G1, not C1) — and
+    ``tension`` (β2 ≥ 0) pulls the curve towards its control polygon, adding
+    β2 times the tangent to the second derivative at each join (G2). β1 = 1,
+    β2 = 0 is the uniform cubic B-spline.
+    """
+    b1, b2 = float(bias), float(tension)
+    if not b1 > 0.0 or not b2 >= 0.0:
+        raise ValueError(f"a Beta-spline needs bias > 0 and tension >= 0, not {b1}, {b2}")
+    d = 2 * b1**3 + 4 * b1**2 + 4 * b1 + b2 + 2
+    m = np.array(
+        [
+            [2 * b1**3, -6 * b1**3, 6 * b1**3, -2 * b1**3],
+            [
+                4 * b1**2 + 4 * b1 + b2,
+                6 * b1**3 - 6 * b1,
+                -6 * b1**3 - 6 * b1**2 - 3 * b2,
+                2 * b1**3 + 2 * b1**2 + 2 * b1 + 2 * b2,
+            ],
+            [2, 6 * b1, 6 * b1**2 + 3 * b2, -2 * b1**2 - 2 * b1 - 2 * b2 - 2],
+            [0, 0, 0, 2],
+        ]
+    )
+    return np.asarray(m / d)
+
+
+class BetaSpline:
+    """A time-keyed uniform cubic Beta-spline: the keys are its control points.
+
+    Like a B-spline it approximates: it starts on the first key and ends on the
+    last (end keys tripled) and passes near the others, automatically G2 at
+    every join whatever the keys. Key ``i`` has most pull at the join after
+    segment ``i``; time maps linearly onto the segments between those joins,
+    so the curve reaches each key's neighbourhood at the key's time.
+    """
+
+    def __init__(
+        self, times: ArrayLike, values: ArrayLike, bias: float = 1.0, tension: float = 0.0
+    ) -> None:
+        self.times, self.values = _as_keys(times, values)
+        self.bias, self.tension = float(bias), float(tension)
+        self.basis = beta_basis_matrix(bias, tension)
+        n = len(self.times)
+        v = self.values
+        self.control = np.concatenate([v[:1], v[:1], v, v[-1:], v[-1:]], axis=0)
+        # key time → spline parameter s (segment index + u): the ends at 0 and n + 1
+        self._s_at = np.array([0.0, *range(2, n), n + 1.0]) if n > 1 else np.zeros(1)
+        self.segments = n + 1
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return float(self.times[0]), float(self.times[-1])
+
+    @property
+    def breaks(self) -> Array:
+        """The times of the segment joins (where a derivative may turn)."""
+        if len(self.times) == 1:
+            return self.times
+        return np.asarray(np.interp(np.arange(self.segments + 1.0), self._s_at, self.times))
+
+    def _param(self, t: ArrayLike) -> tuple[Array, npt.NDArray[np.intp], Array, Array]:
+        ta = np.asarray(t, dtype=float)
+        if len(self.times) == 1:
+            z = np.zeros(ta.shape)
+            return z, np.zeros(ta.shape, dtype=np.intp), z, z
+        s = np.interp(ta, self.times, self._s_at)
+        seg = np.clip(np.floor(s).astype(np.intp), 0, self.segments - 1)
+        u = s - seg
+        # ds/dt on the piece of the time map that holds t (0 outside the keys: held)
+        k = np.clip(np.searchsorted(self.times, ta, side="right") - 1, 0, len(self.times) - 2)
+        rate = np.diff(self._s_at)[k] / np.diff(self.times)[k]
+        rate = np.where((ta < self.times[0]) | (ta > self.times[-1]), 0.0, rate)
+        return s, seg, u, rate
+
+    def _eval(self, seg: npt.NDArray[np.intp], u: Array, powers: Array) -> Array:
+        w = powers @ self.basis.T  # (..., 4) weights of the segment's control points
+        c = self.control
+        out = _bcast(w[..., 0], c[seg]) * c[seg]
+        for k in range(1, 4):
+            out = out + _bcast(w[..., k], c[seg]) * c[seg + k]
+        return np.asarray(out)
+
+    def __call__(self, t: ArrayLike) -> Array:
+        if len(self.times) == 1:
+            ta = np.asarray(t, dtype=float)
+            return np.broadcast_to(self.values[0], ta.shape + self.values.shape[1:]).copy()
+        _, seg, u, _ = self._param(t)
+        return self._eval(seg, u, np.stack([np.ones_like(u), u, u * u, u**3], axis=-1))
+
+    def derivative(self, t: ArrayLike) -> Array:
+        """d/dt (value units per second)."""
+        _, seg, u, rate = self._param(t)
+        if len(self.times) == 1:
+            return np.zeros(u.shape + self.values.shape[1:])
+        d = self._eval(seg, u, np.stack([np.zeros_like(u), np.ones_like(u), 2 * u, 3 * u * u], -1))
+        return np.asarray(d * _bcast(rate, d))
+
+    def segment(self, j: int, u: ArrayLike, order: int = 0) -> Array:
+        """Segment ``j``'s point (or its ``order``-th derivative in ``u``) at ``u`` ∈ [0, 1]."""
+        ua = np.asarray(u, dtype=float)
+        one, zero = np.ones_like(ua), np.zeros_like(ua)
+        powers = [
+            [one, ua, ua * ua, ua**3],
+            [zero, one, 2 * ua, 3 * ua * ua],
+            [zero, zero, 2 * one, 6 * ua],
+        ][order]
+        seg = np.full(ua.shape, j, dtype=np.intp)
+        return self._eval(seg, ua, np.stack(powers, axis=-1))

@@ -8,7 +8,8 @@ looks up, and roll is 0 — level — unless asked for.
 
 The moves follow the terminology of camera motion: dolly along the line of sight, track horizontally across it, crane
 vertically, tilt about the horizontal axis, pan about the vertical axis, zoom
-changes the field of view, focus sets the focal distance.
+changes the field of view, focus sets the focal distance; the aperture sets
+how quickly things blur away from it (depth of field, :mod:`puppet.view.dof`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from puppet.anim.rigid import RotationInterp, keyed_rotation
 from puppet.view.interp import Track
 
 UP = np.array([0.0, 1.0, 0.0])
@@ -76,6 +78,9 @@ class Camera:
     focus_distance: float = 3.5  # metres
     near: float = 0.05
     far: float = 100.0
+    aperture: float = 0.0  # lens aperture diameter (m): 0 = a pinhole, all in focus
+    # camera-to-world orientation keyed directly (a path's rotation keys); None: yaw/tilt/roll
+    matrix: np.ndarray | None = None
 
     @classmethod
     def looking_at(
@@ -88,11 +93,14 @@ class Camera:
         return cls(eye.copy(), yaw, tilt, roll, fov_y, focus_distance=max(dist, 1e-3))
 
     def copy(self) -> Camera:
-        return replace(self, position=self.position.copy())
+        m = None if self.matrix is None else self.matrix.copy()
+        return replace(self, position=self.position.copy(), matrix=m)
 
     # --- frame -----------------------------------------------------------------------
     def rotation(self) -> np.ndarray:
         """Camera-to-world rotation (columns: right, up, back)."""
+        if self.matrix is not None:
+            return np.asarray(self.matrix)
         return np.asarray(_rot_y(self.yaw) @ _rot_x(self.tilt) @ _rot_z(self.roll))
 
     @property
@@ -109,9 +117,11 @@ class Camera:
 
     def view_matrix(self) -> np.ndarray:
         r = self.rotation()
+        # a keyed matrix need not be a rotation (matrix interpolation): invert it honestly
+        inv = r.T if self.matrix is None else np.linalg.inv(r)
         m = np.eye(4)
-        m[:3, :3] = r.T
-        m[:3, 3] = -r.T @ self.position
+        m[:3, :3] = inv
+        m[:3, 3] = -inv @ self.position
         return m
 
     def projection_matrix(self, aspect: float) -> np.ndarray:
@@ -246,6 +256,10 @@ class CameraPath:
     across a cut. ``max_tilt`` (radians) bounds how far the camera may tilt.
     ``constant_speed`` moves the camera at constant speed along its path within
     each shot (arc-length reparameterisation of the motion path).
+    ``rotation`` keys (times, (n, 3, 3) camera-to-world matrices) orient the
+    camera directly instead of the look-at, between keys by ``rotation_interp``:
+    ``quat`` (slerp) or ``matrix`` (entries lerped: not a rotation mid-way).
+    ``aperture`` is the lens's (m), for depth of field.
     """
 
     position: Track
@@ -256,6 +270,16 @@ class CameraPath:
     cuts: tuple[float, ...] = ()
     max_tilt: float = TILT_LIMIT
     constant_speed: bool = False
+    rotation: tuple[np.ndarray, np.ndarray] | None = None
+    rotation_interp: RotationInterp = "quat"
+    aperture: float = 0.0
+
+    def _rotation_at(self, t: float) -> np.ndarray | None:
+        if self.rotation is None:
+            return None
+        times, mats = self.rotation
+        lo, hi = Track(times, np.zeros((len(times), 1)))._shot(t, self.cuts)
+        return keyed_rotation(times[lo:hi], mats[lo:hi], t, self.rotation_interp)
 
     def camera(self, t: float, subject: np.ndarray | None = None) -> Camera:
         if self.constant_speed:
@@ -272,7 +296,9 @@ class CameraPath:
             focus = float(self.focus.at(t, self.cuts)[0])
         else:  # pull focus to the object of interest
             focus = float(np.linalg.norm(target - eye))
-        return Camera(eye, yaw, tilt, roll, fov, max(focus, 1e-3))
+        cam = Camera(eye, yaw, tilt, roll, fov, max(focus, 1e-3), aperture=self.aperture)
+        cam.matrix = self._rotation_at(t)
+        return cam
 
     @property
     def duration(self) -> float:

@@ -48,7 +48,27 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--config", help="a config whose [view] section styles a take's render")
     p.add_argument("--bones", action="store_true", help="the bones preview only, no mesh")
+    p.add_argument(
+        "--aperture", type=_metres, help="lens aperture diameter in metres for depth of field "
+        "(default: [view.dof] aperture; 0 = all sharp)",
+    )  # fmt: skip
+    p.add_argument("--focus", type=_metres, help="focus distance in metres (default: the camera's)")
+    p.add_argument(
+        "--rotation-interp", choices=["quat", "matrix"], default=None,
+        help="how a [view.path] with rotation keys turns between them (default: the path's "
+        "rotation_interp); matrix lerps the entries, which shrinks the view mid-way",
+    )  # fmt: skip
     p.set_defaults(func=cmd_render)
+
+
+def _metres(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres (a number), found {text!r}") from None
+    if not value >= 0.0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite distance >= 0, found {text!r}")
+    return value
 
 
 @dataclass
@@ -182,9 +202,28 @@ def _from_config(path: str, times: list[float]) -> Source:
     return Source(skeleton, section, Path(path).stem, poses, names, targets, deform, character)
 
 
-def _camera(source: Source, mode: str, t: float, world: np.ndarray, aspect: float) -> Camera:
+def _camera(
+    source: Source, args: argparse.Namespace | str, t: float, world: np.ndarray, aspect: float
+) -> Camera:
+    """The frame's camera (``args``: the options, or just a ``--camera`` mode), with the
+    lens (aperture, focus) that the options set."""
+    if isinstance(args, str):
+        args = argparse.Namespace(camera=args)
+    cam = _lens_camera(source, args, t, world, aspect)
+    aperture = getattr(args, "aperture", None)
+    cam.aperture = source.section.dof.aperture if aperture is None else aperture
+    focus = getattr(args, "focus", None)
+    if focus is not None:
+        cam.focus(focus)
+    return cam
+
+
+def _lens_camera(
+    source: Source, args: argparse.Namespace, t: float, world: np.ndarray, aspect: float
+) -> Camera:
     section = source.section
-    path = section.camera_path()
+    mode = args.camera
+    path = section.camera_path(getattr(args, "rotation_interp", None))
     if mode == "light":
         return section.make_light().eye_view()
     if mode == "path" or (mode == "auto" and path is not None):
@@ -270,6 +309,7 @@ def _render(source: Source, args: argparse.Namespace, size: tuple[int, int]) -> 
     layers.mesh = section.mesh and not args.bones
     layers.bones, layers.grid, layers.axes = section.bones, section.grid, section.axes
     off.renderer.light = section.make_light()
+    off.renderer.dof_max_blur_px = section.dof.max_blur_px
     deformer = None
     if mesh is not None and source.deform is not None and source.deform.lattices:
         from puppet.deform.mesh import MeshDeformer
@@ -293,7 +333,7 @@ def _render(source: Source, args: argparse.Namespace, size: tuple[int, int]) -> 
             for i, name in enumerate(source.target_names)
             if values is not None and name.startswith(("shape.", "expr.")) and i < len(values)
         }
-        camera = _camera(source, args.camera, t, world, size[0] / size[1])
+        camera = _camera(source, args, t, world, size[0] / size[1])
         pixels = off.frame(Scene(world, shapes=shapes), camera)
         out = args.out if args.frames is None else args.frames / f"frame_{k:05d}.png"
         save_png(pixels, out)

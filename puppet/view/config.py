@@ -13,6 +13,10 @@ yaw_deg = 20.0
 position = [[0.0, 0.0, 1.4, 4.0], [6.0, 3.0, 1.6, 2.0]]   # [t, x, y, z] keys
 look_at = [[0.0, 0.0, 1.2, 0.0]]
 follow = "head"          # look at this joint (look_at becomes an offset)
+interpolation = "beta"   # smooth | linear | step | beta
+beta = { bias = 1.0, tension = 0.0 }
+[view.dof]               # depth of field: 0 aperture = everything sharp
+aperture = 0.02          # lens aperture diameter (m)
 ```
 """
 
@@ -26,9 +30,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from puppet.anim.rigid import RotationInterp
 from puppet.config.schema import Where, opt, parse, suggest
 from puppet.rig.skeleton import Skeleton
-from puppet.view.camera import TILT_LIMIT, CameraPath, Light, OrbitCamera
+from puppet.view.camera import TILT_LIMIT, Camera, CameraPath, Light, OrbitCamera
 from puppet.view.interp import Track
 from puppet.view.mesh import MESH_RESOLUTION, SOFTWARE_MESH_RESOLUTION
 
@@ -60,6 +65,20 @@ def _check_times(keys: Sequence[tuple[float, ...]], where: Where) -> None:
 
 
 @dataclass(frozen=True)
+class BetaOptions:
+    """A Beta-spline's shape: bias β1 skews, tension β2 tightens (1, 0: a B-spline)."""
+
+    bias: float = opt(1.0, min=1e-3, max=1e3, doc="β1")
+    tension: float = opt(0.0, min=0.0, max=1e4, doc="β2")
+
+
+@dataclass(frozen=True)
+class DofOptions:
+    aperture: float = opt(0.0, min=0.0, max=1.0, doc="lens aperture diameter (m); 0 = off")
+    max_blur_px: float = opt(16.0, min=1.0, max=64.0, doc="largest circle of confusion")
+
+
+@dataclass(frozen=True)
 class PathOptions:
     position: tuple[Key4, ...] = opt(doc="motion path keys [t, x, y, z]")
     look_at: tuple[Key4, ...] = ()
@@ -70,13 +89,20 @@ class PathOptions:
     cuts: tuple[float, ...] = ()
     max_tilt_deg: float = opt(89.0, min=0.0, max=89.0)
     constant_speed: bool = False
-    interpolation: Literal["smooth", "linear", "step"] = "smooth"
+    interpolation: Literal["smooth", "linear", "step", "beta"] = "smooth"
+    beta: BetaOptions = field(default_factory=BetaOptions)
+    rotation: tuple[Key4, ...] = opt((), doc="orientation keys [t, yaw, tilt, roll] degrees")
+    rotation_interp: RotationInterp = "quat"
 
     def check(self, where: Where) -> None:
         if not self.position:
             raise where.key("position").error("at least one key [t, x, y, z]", "an empty list")
-        for name in ("position", "look_at", "fov_deg", "focus", "roll_deg"):
+        for name in ("position", "look_at", "fov_deg", "focus", "roll_deg", "rotation"):
             _check_times(getattr(self, name), where.key(name))
+        if self.rotation and (self.look_at or self.follow or self.roll_deg):
+            raise where.key("rotation").error(
+                "rotation keys or a look-at (look_at, follow, roll_deg), not both", "both"
+            )
 
 
 @dataclass(frozen=True)
@@ -101,6 +127,7 @@ class ViewSection:
     camera: OrbitOptions = field(default_factory=OrbitOptions)
     light: LightOptions = field(default_factory=LightOptions)
     path: PathOptions | None = None
+    dof: DofOptions = field(default_factory=DofOptions)
 
     def orbit_camera(self) -> OrbitCamera:
         c = self.camera
@@ -116,17 +143,25 @@ class ViewSection:
         lo = self.light
         return Light(np.array(lo.position), np.array(lo.target), lo.cone_deg)
 
-    def camera_path(self) -> CameraPath | None:
+    def camera_path(self, rotation_interp: RotationInterp | None = None) -> CameraPath | None:
+        """The cinematic camera (``rotation_interp`` overrides the path's)."""
         p = self.path
         if p is None:
             return None
         kind = p.interpolation
+        beta = (p.beta.bias, p.beta.tension)
 
         def vec(keys: Sequence[tuple[float, ...]]) -> Track | None:
-            return Track.of([(k[0], k[1:]) for k in keys], kind) if keys else None
+            return Track.of([(k[0], k[1:]) for k in keys], kind, beta) if keys else None
 
         def scalar(keys: Sequence[Key1], scale: float = 1.0) -> Track | None:
-            return Track.of([(k[0], k[1] * scale) for k in keys], kind) if keys else None
+            return Track.of([(k[0], k[1] * scale) for k in keys], kind, beta) if keys else None
+
+        rotation = None
+        if p.rotation:
+            times = np.array([k[0] for k in p.rotation])
+            mats = np.array([_orientation(*k[1:]) for k in p.rotation])
+            rotation = (times, mats)
 
         position = vec(p.position)
         assert position is not None  # check() guarantees a key
@@ -142,7 +177,16 @@ class ViewSection:
             cuts=tuple(sorted(p.cuts)),
             max_tilt=min(math.radians(p.max_tilt_deg), TILT_LIMIT),
             constant_speed=p.constant_speed,
+            rotation=rotation,
+            rotation_interp=rotation_interp or p.rotation_interp,
+            aperture=self.dof.aperture,
         )
+
+
+def _orientation(yaw_deg: float, tilt_deg: float, roll_deg: float) -> np.ndarray:
+    """The camera-to-world matrix of a level-convention (yaw, tilt, roll) in degrees."""
+    r = math.radians
+    return Camera(yaw=r(yaw_deg), tilt=r(tilt_deg), roll=r(roll_deg)).rotation()
 
 
 DEFAULT = ViewSection()

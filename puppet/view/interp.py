@@ -3,8 +3,10 @@
 A :class:`Track` holds keys ``(time, value vector)`` and evaluates them through
 the curves library (:mod:`puppet.anim.curves`): ``smooth`` is a time-keyed
 Catmull-Rom spline (Kochanek–Bartels with zero tension, continuity and bias),
-the usual default for camera moves; ``linear`` and ``step`` are there for
-mechanical moves and holds. Keys between two cuts form one shot; no curve
+the usual default for camera moves; ``beta`` is a Beta-spline through the keys
+as control points (bias β1 and tension β2: automatic G2 continuity, a path that
+passes near rather than through the inner keys); ``linear`` and ``step`` are
+there for mechanical moves and holds. Keys between two cuts form one shot; no curve
 reaches across a cut, so a cut is an instantaneous change of scene.
 
 Constant speed along a motion path uses the library's arc-length
@@ -22,17 +24,23 @@ import numpy as np
 from puppet.anim import curves
 from puppet.anim.arclength import ArcLength
 
-Kind = Literal["smooth", "linear", "step"]
+Kind = Literal["smooth", "linear", "step", "beta"]
 
 
-def make_curve(kind: Kind, times: np.ndarray, values: np.ndarray) -> Any:
-    """A callable ``f(t) -> (k,)`` through the keys; the end keys hold outside them."""
+def make_curve(
+    kind: Kind, times: np.ndarray, values: np.ndarray, beta: tuple[float, float] = (1.0, 0.0)
+) -> Any:
+    """A callable ``f(t) -> (k,)`` through the keys; the end keys hold outside them.
+
+    ``beta``: a Beta-spline's (bias, tension)."""
     if len(times) == 1:
         return curves.Step(times, values)
     if kind == "step":
         return curves.Step(times, values)
     if kind == "linear":
         return curves.Linear(times, values)
+    if kind == "beta":
+        return curves.BetaSpline(times, values, *beta)
     return curves.catmull_rom_function(times, values)
 
 
@@ -70,6 +78,7 @@ class Track:
     times: np.ndarray
     values: np.ndarray  # (n_keys, k)
     kind: Kind = "smooth"
+    beta: tuple[float, float] = (1.0, 0.0)  # a ``beta`` track's (bias, tension)
     _curves: dict[tuple[int, int], Any] = field(default_factory=dict, repr=False)
     _arcs: dict[tuple[int, int], ArcLength] = field(default_factory=dict, repr=False)
 
@@ -83,11 +92,14 @@ class Track:
 
     @classmethod
     def of(
-        cls, keys: Sequence[tuple[float, Sequence[float] | float]], kind: Kind = "smooth"
+        cls,
+        keys: Sequence[tuple[float, Sequence[float] | float]],
+        kind: Kind = "smooth",
+        beta: tuple[float, float] = (1.0, 0.0),
     ) -> Track:
         times = [k[0] for k in keys]
         values = [np.atleast_1d(np.asarray(k[1], dtype=float)) for k in keys]
-        return cls(np.array(times), np.array(values), kind)
+        return cls(np.array(times), np.array(values), kind, beta)
 
     def _shot(self, t: float, cuts: Sequence[float]) -> tuple[int, int]:
         """Index range [lo, hi) of the keys inside the shot that contains ``t``."""
@@ -103,7 +115,9 @@ class Track:
     def _curve(self, lo: int, hi: int) -> Any:
         key = (lo, hi)
         if key not in self._curves:
-            self._curves[key] = make_curve(self.kind, self.times[lo:hi], self.values[lo:hi])
+            self._curves[key] = make_curve(
+                self.kind, self.times[lo:hi], self.values[lo:hi], self.beta
+            )
         return self._curves[key]
 
     def at(self, t: float, cuts: Sequence[float] = ()) -> np.ndarray:

@@ -122,6 +122,8 @@ class Renderer:
         self._hud_vao = ctx.vertex_array(self._hud_prog, [(self._hud_vbo, "2f", "in_uv")])
         self._hud_tex: Any = None
         self._hud_image: np.ndarray | None = None  # what the texture holds
+        self.dof: Any = None  # the depth-of-field pass, made for the first camera with an aperture
+        self.dof_max_blur_px = 16.0
 
     def _static_lines(self, data: np.ndarray) -> Any:
         buffer = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
@@ -174,9 +176,25 @@ class Renderer:
 
     # --- drawing -------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera, size: tuple[int, int], fbo: Any = None) -> None:
-        """Clear and draw the scene into ``fbo`` (default: the context's bound screen)."""
-        mgl = self._mgl
+        """Clear and draw the scene into ``fbo`` (default: the context's bound screen).
+
+        A camera with an aperture draws into the depth-of-field pass's textures
+        first and the blurred picture lands in ``fbo``.
+        """
         target = fbo if fbo is not None else self.ctx.screen
+        if camera.aperture > 0.0 and target is not None:
+            from puppet.view.dof import DepthOfField
+
+            if self.dof is None:
+                self.dof = DepthOfField(self.ctx, self.dof_max_blur_px)
+            self.dof.max_blur_px = self.dof_max_blur_px
+            self._draw(scene, camera, size, self.dof.scene_target(size))
+            self.dof.apply(camera, target)
+        else:
+            self._draw(scene, camera, size, target)
+
+    def _draw(self, scene: Scene, camera: Camera, size: tuple[int, int], target: Any) -> None:
+        mgl = self._mgl
         if target is not None:
             target.use()
         width, height = size
@@ -261,6 +279,8 @@ class Renderer:
     def release(self) -> None:
         if self.character is not None:
             self.character.release()
+        if self.dof is not None:
+            self.dof.release()
         self._line_stream.release()
         self._tri_stream.release()
         for obj in reversed(self._static):  # each VAO before its buffer

@@ -92,8 +92,10 @@ class Viewer:
         layers.mesh, layers.bones, layers.grid = section.mesh, section.bones, section.grid
         layers.axes, layers.targets = section.axes, section.targets
         self.renderer.light = section.make_light()
+        self.renderer.dof_max_blur_px = section.dof.max_blur_px
         self.orbit = section.orbit_camera()
         self.rig = self.orbit.camera()
+        self.rig.aperture = section.dof.aperture  # depth of field: the cinematic cameras only
         self.path = section.camera_path()
         self.mode = CameraMode.PATH if self.path is not None else CameraMode.ORBIT
         self.path_start = time.perf_counter()
@@ -153,7 +155,9 @@ class Viewer:
         if mode is CameraMode.PATH and self.path is None:
             return
         if mode is CameraMode.RIG and self.mode is not CameraMode.RIG:
+            aperture = self.rig.aperture
             self.rig = self.camera().copy()  # the rig starts from wherever we look now
+            self.rig.aperture = aperture  # keeping its lens
         if mode is CameraMode.PATH:
             self.path_start = time.perf_counter()
         self.mode = mode
@@ -227,7 +231,8 @@ class Viewer:
     ) -> list[tuple[str, tuple[int, int, int]]]:
         extra = [
             f"camera {self.mode.value}  fov {camera.fov_y:.0f} deg  focus {camera.focus_distance:.2f} m"
-            f"  draw {1000.0 * float(np.mean(self.frame_times or [0.0])):.1f} ms",
+            + (f"  aperture {1000.0 * camera.aperture:.0f} mm" if camera.aperture > 0 else "")
+            + f"  draw {1000.0 * float(np.mean(self.frame_times or [0.0])):.1f} ms",
         ]
         loop = self.stats() if self.stats is not None else None
         return hud_lines(

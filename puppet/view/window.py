@@ -7,7 +7,8 @@ dollies in and out. Keys:
 
 * ``1`` orbit · ``2`` cinematic rig · ``3`` camera path · ``4`` light's-eye view
 * rig: ``W``/``S`` dolly, ``A``/``D`` track, ``R``/``F`` crane, arrows pan and
-  tilt, ``Z``/``X`` zoom (field of view), ``,``/``.`` focus, ``L`` level
+  tilt, ``Z``/``X`` zoom (field of view), ``,``/``.`` focus, ``[``/``]`` aperture
+  (depth of field), ``L`` level
 * ``M`` mesh · ``B`` bones · ``G`` grid · ``H`` HUD · ``J`` joint axes · ``Esc`` quit
 """
 
@@ -22,6 +23,7 @@ from puppet.view.viewer import CameraMode, Viewer
 
 RIG_SPEED = 1.0  # metres per second for dolly / track / crane keys
 RIG_TURN = math.radians(45.0)  # radians per second for pan / tilt keys
+APERTURE_SPEED = 0.02  # metres of lens aperture per second for the [ / ] keys
 
 
 def _glfw() -> Any:
@@ -182,3 +184,6 @@ def _rig_keys(glfw: Any, window: Any, viewer: Viewer, dt: float) -> None:
     focus = held(glfw.KEY_PERIOD) - held(glfw.KEY_COMMA)
     if focus:
         cam.focus(cam.focus_distance + step * focus)
+    opening = held(glfw.KEY_RIGHT_BRACKET) - held(glfw.KEY_LEFT_BRACKET)
+    if opening:  # the lens opens or closes by APERTURE_SPEED per second
+        cam.aperture = min(max(cam.aperture + APERTURE_SPEED * dt * opening, 0.0), 0.2)
