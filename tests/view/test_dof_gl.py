@@ -107,7 +107,7 @@ def test_puppet_render_takes_the_aperture_and_focus(tmp_path: Path) -> None:
     demo = Path(__file__).resolve().parents[2] / "configs" / "demo.toml"
     if not demo.exists():
         pytest.skip("configs/demo.toml not present")
-    images = []
+    images: list[np.ndarray] = []
     for extra in ([], ["--aperture", "0"], ["--aperture", "0.3", "--focus", "0.5"]):
         out = tmp_path / f"f{len(images)}.png"
         cmd = [sys.executable, "-m", "puppet.cli", "render", str(demo), "--out", str(out),
