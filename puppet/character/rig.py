@@ -134,6 +134,7 @@ def spring_tables(character: Character, substep_hz: float = 1000.0) -> list[dict
             "gravity_dir": list(g) if any(g) else [0.0, -1.0, 0.0],
             "radius": spring.hit_radius,
             "substep_hz": substep_hz,
+            "follow_parent": True,  # VRM turns each bone's rest direction with its parent
         }
         cols = [character.spring_colliders[c] for c in spring.colliders]
         if cols:

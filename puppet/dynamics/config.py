@@ -13,6 +13,7 @@ gravity_dir = [0.0, -1.0, 0.0]
 radius = 0.02            # m: each particle's hit radius against colliders
 ground = 0.0             # world height of a ground plane (leave out for none)
 substep_hz = 1000.0      # the fixed simulation rate, whatever the loop's
+follow_parent = false    # true: each bone's pull turns with its simulated parent (VRM)
 
 [[dynamics.colliders]]   # belongs to the chain above
 joint = "pelvis"
@@ -78,6 +79,8 @@ class ChainSpec:
     radius: float = opt(0.02, min=0.0, doc="particle hit radius (m)")
     ground: float | None = opt(None, doc="ground plane height (world y, m)")
     substep_hz: float = opt(1000.0, min=60.0, max=20000.0, doc="fixed simulation rate")
+    follow_parent: bool = opt(False, doc="pull toward the animated direction the simulated "
+                              "parent carries (VRM spring bones)")  # fmt: skip
     colliders: tuple[ColliderSpec, ...] = ()
 
     def check(self, where: Where) -> None:

@@ -48,6 +48,9 @@ class ChainParams:
     radius: float = 0.02  # particle hit radius (m)
     ground: float | None = None  # ground plane height (world y)
     colliders: tuple[int, ...] = ()  # indices of the capsules this chain hits
+    # pull each bone toward its animated direction as its simulated parent carries it
+    # (VRM spring bones), not toward its animated direction in the world
+    follow_parent: bool = False
 
 
 class SpringChains:
@@ -87,6 +90,9 @@ class SpringChains:
             for j in p.colliders:
                 self._contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
         self._has_colliders = bool(self._contact.any())
+        self._follow = np.array([p.follow_parent for p in chains])
+        self._any_follow = bool(self._follow.any())
+        self._react = (~self._follow).astype(float)[:, None, None]
         self.x = np.zeros((c, n + 1, 3))
         self.x_prev = np.zeros((c, n + 1, 3))
         # (time, anchor, bones, capsules) of the last tick
@@ -137,13 +143,18 @@ class SpringChains:
         v *= self._damp
         np.copyto(x_prev, x)
         pts = x[:, 1:]
+        if self._any_follow:
+            bones = self._carried(bones)
         # each bone a spring toward its animated vector, pulling both its ends
         # (equal and opposite, so the springs conserve energy), plus gravity
         spring = x[:, :-1] + bones
         spring -= pts
         spring *= self._k_h2
         pull = spring + self._g_h2
-        pull[:, :-1] -= spring[:, 1:]
+        if self._any_follow:  # VRM's bones: each pulled alone, its parent not pulled back
+            pull[:, :-1] -= spring[:, 1:] * self._react
+        else:
+            pull[:, :-1] -= spring[:, 1:]
         pull += v[:, 1:]
         pull += pts  # the predicted positions
         x[:, 0] = anchor
@@ -153,6 +164,25 @@ class SpringChains:
         if self._has_floor:
             np.maximum(pts[..., 1], self._floor, out=pts[..., 1])
 
+    def _carried(self, bones: np.ndarray) -> np.ndarray:
+        """Bone vectors turned as their simulated parents turn (for ``follow_parent`` chains).
+
+        A child's animated vector is turned by the shortest arc that takes its
+        parent bone's animated direction onto the parent's simulated one.
+        """
+        sim = np.diff(self.x, axis=1)[:, :-1]  # each bone's simulated parent bone
+        anim = bones[:, :-1]
+        a = anim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", anim, anim)), _EPS)[..., None]
+        b = sim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", sim, sim)), _EPS)[..., None]
+        k = np.cross(a, b)
+        c = np.einsum("cnd,cnd->cn", a, b)[..., None]
+        v = bones[:, 1:]
+        kv = np.einsum("cnd,cnd->cn", k, v)[..., None]
+        turned = v * c + np.cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
+        out = bones.copy()
+        out[:, 1:] = np.where(self._follow[:, None, None], turned, v)
+        return out
+
     def _lengths(self, predicted: np.ndarray) -> None:
         """Rebuild the chains from their anchors: predicted directions, rest lengths."""
         x = self.x
@@ -161,6 +191,17 @@ class SpringChains:
         d *= self.lengths / np.maximum(norm, _EPS)
         np.cumsum(d, axis=1, out=x[:, 1:])
         x[:, 1:] += x[:, :1]
+        if self._any_follow:  # VRM's order: each tail set at its length from its placed head
+            f = self._follow
+            pred, lengths = predicted[f], self.lengths[f]
+            head = x[f, 0]
+            out = np.empty_like(pred)
+            for n in range(pred.shape[1]):
+                v = pred[:, n] - head
+                v *= lengths[:, n] / np.maximum(np.sqrt(np.einsum("cd,cd->c", v, v)), _EPS)[:, None]
+                head = head + v
+                out[:, n] = head
+            x[f, 1:] = out
 
     def _collide(self, capsules: np.ndarray) -> None:
         """Push particles out of every capsule they hit, along the shortest way out."""

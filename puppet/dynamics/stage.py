@@ -56,6 +56,7 @@ class _Group:
                     spec.radius,
                     spec.ground,
                     tuple(hits),
+                    spec.follow_parent,
                 )
             )
             self.roots.append(path[0])

@@ -86,16 +86,20 @@ def test_a_lightly_damped_chain_rings_down() -> None:
     assert max(e[-250:]) < peak * math.exp(-2.0 * 6.0)
 
 
-def test_settles_on_the_animated_pose() -> None:
-    dyn = stage(SK, stiffness=5.0, drag=0.2, mass=0.05)
+@pytest.mark.parametrize("follow_parent", [False, True])
+def test_settles_on_the_animated_pose(follow_parent: bool) -> None:
+    dyn = stage(SK, stiffness=5.0, drag=0.2, mass=0.05, follow_parent=follow_parent)
     run = Runner(SK, dyn)
-    q = run.run(ticks(8.0, 250.0), swing(0.8, 1.5, until=1.0))
+    # bones pulled in their parents' frames swing on longer (the swing is near resonance
+    # and no bone's pull reaches back up the chain to damp its parent)
+    seconds = 14.0 if follow_parent else 8.0
+    q = run.run(ticks(seconds, 250.0), swing(0.8, 1.5, until=1.0))
     moved = np.abs(q[:250, CHAIN]).max()
     assert moved > 0.1  # it really swung while the root moved
     assert np.abs(q[-1, CHAIN]).max() < 1e-3  # and came back to the animated (rest) shape
     # FK of the settled pose: the tip where the animation puts it
     animated = Runner(SK, stage(SK))
-    animated.tick(0.0, lambda t, q: swing(0.8, 1.5, until=1.0)(8.0, q))
+    animated.tick(0.0, lambda t, q: swing(0.8, 1.5, until=1.0)(seconds, q))
     assert np.allclose(run.pose.position("end"), animated.pose.position("end"), atol=1e-4)
 
 
@@ -149,10 +153,12 @@ def test_a_resting_chain_never_sinks_into_a_sphere(
     assert _lowest_gap(SK, run, centre, r + hit) > -2e-3  # and the joints FK puts there
 
 
-def test_capsules_and_the_ground_hold_a_falling_chain() -> None:
+@pytest.mark.parametrize("follow_parent", [False, True])
+def test_capsules_and_the_ground_hold_a_falling_chain(follow_parent: bool) -> None:
     sk = skeleton(direction=(0.0, 0.0, -1.0))
     dyn = stage(
         sk,
+        follow_parent=follow_parent,
         stiffness=0.0,
         drag=0.3,
         mass=0.05,
@@ -207,9 +213,14 @@ def test_jittery_tick_times_move_like_steady_ones() -> None:
     spin=st.floats(-3.0, 3.0),
     stiffness=st.floats(0.0, 50.0),
     drag=st.floats(0.0, 0.5),
+    follow_parent=st.booleans(),
 )
 def test_a_whip_crack_does_not_explode(
-    jump: tuple[float, float, float], spin: float, stiffness: float, drag: float
+    jump: tuple[float, float, float],
+    spin: float,
+    stiffness: float,
+    drag: float,
+    follow_parent: bool,
 ) -> None:
     dofs = [SK.dof_index[f"root.t{a}"] for a in "xyz"]
     ry = SK.dof_index["root.y"]
@@ -218,7 +229,8 @@ def test_a_whip_crack_does_not_explode(
         q[dofs] = jump if t >= 0.1 else (0.0, 0.0, 0.0)
         q[ry] = spin if t >= 0.1 else 0.0
 
-    dyn = stage(SK, stiffness=stiffness, drag=drag, mass=0.05, gravity_power=9.81)
+    dyn = stage(SK, stiffness=stiffness, drag=drag, mass=0.05, gravity_power=9.81,
+                follow_parent=follow_parent)  # fmt: skip
     run = Runner(SK, dyn)
     reach = 4 * BONE
     for t in ticks(1.0, 250.0):
@@ -244,12 +256,14 @@ def test_a_large_step_below_the_teleport_distance_stays_bounded() -> None:
     assert np.abs(out[-1, CHAIN]).max() < 1e-2  # it settled again
 
 
-def test_two_runs_are_bit_identical() -> None:
+@pytest.mark.parametrize("follow_parent", [False, True])
+def test_two_runs_are_bit_identical(follow_parent: bool) -> None:
     rng = np.random.default_rng(11)
     times = np.cumsum(rng.uniform(0.001, 0.008, 500)).tolist()
     outs = []
     for _ in range(2):
-        run = Runner(SK, stage(SK, stiffness=4.0, drag=0.05, mass=0.05, gravity_power=9.81,
+        run = Runner(SK, stage(SK, follow_parent=follow_parent,
+                               stiffness=4.0, drag=0.05, mass=0.05, gravity_power=9.81,
                                ground=0.7, colliders=[{"joint": "body", "radius": 0.05,
                                                        "offset": [0, -0.1, -0.2]}]))  # fmt: skip
         outs.append(run.run(times, swing(0.9, 2.0)))

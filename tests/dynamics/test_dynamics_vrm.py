@@ -260,20 +260,21 @@ def _both(n_bones: int, s: float, d: float, gp: float) -> tuple[np.ndarray, np.n
 
 
 @pytest.mark.parametrize(("s", "d", "gp"), [(1.0, 0.3, 0.6), (2.0, 0.4, 0.3), (0.5, 0.2, 0.2)])
-def test_a_vrm_bone_sags_and_settles_as_a_vrm_viewer_shows_it(
-    s: float, d: float, gp: float
+@pytest.mark.parametrize(("bones", "path_tol"), [(1, 0.08), (2, 0.15)])
+def test_a_vrm_chain_sags_and_settles_as_a_vrm_viewer_shows_it(
+    s: float, d: float, gp: float, bones: int, path_tol: float
 ) -> None:
-    ref, tip, reach = _both(1, s, d, gp)
-    assert ref[-1, 1] < 1.0 - 0.05 * reach  # the viewer's bone sags
-    assert np.linalg.norm(tip[-1] - ref[-1]) < 0.01 * reach  # to the same angle
-    assert np.abs(tip - ref).max() < 0.08 * reach  # along the same way (60 fps vs 1 kHz)
+    ref, tip, reach = _both(bones, s, d, gp)
+    assert ref[-1, 1] < 1.0 - 0.05 * reach  # the viewer's chain sags
+    assert np.linalg.norm(tip[-1] - ref[-1]) < 0.005 * reach  # to the same pose
+    assert np.abs(tip - ref).max() < path_tol * reach  # along nearly the same way
 
 
-def test_a_longer_vrm_chain_sags_no_further_than_in_a_viewer() -> None:
-    """Known difference (docs/dynamics.md): each bone is pulled toward its animated
-    direction, not its simulated parent's, so a long chain bends less under gravity."""
-    ref, tip, reach = _both(4, 1.0, 0.3, 0.6)
-    assert ref[-1, 1] <= tip[-1, 1] < 1.0 - 0.05 * reach
+def test_a_long_vrm_chain_settles_on_the_viewers_pose() -> None:
+    """Six bones: the same rest under gravity; on the way a viewer's coarse 60 Hz
+    step swings it differently (docs/dynamics.md), so only the rest is compared."""
+    ref, tip, reach = _both(6, 1.0, 0.3, 0.6)
+    assert np.linalg.norm(tip[-1] - ref[-1]) < 0.005 * reach
     assert np.linalg.norm(tip[-1] - tip[-30]) < 1e-3 * reach  # settled
 
 
