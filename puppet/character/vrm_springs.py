@@ -51,13 +51,12 @@ def _obj(doc: Document, value: Any, at: str) -> dict[str, Any]:
 
 
 def _num(
-    doc: Document, d: dict[str, Any], key: str, at: str, default: float, hi: float = math.inf
+    doc: Document, d: dict[str, Any], key: str, at: str, default: float, hi: float = 1e6
 ) -> float:
     value = d.get(key, default)
     ok = _index(value) or isinstance(value, float)
     if not ok or not math.isfinite(value) or not 0.0 <= value <= hi:
-        what = f"a number in [0, {hi:g}]" if math.isfinite(hi) else "a number ≥ 0"
-        raise doc.fail(f"{at}.{key}", what, value)
+        raise doc.fail(f"{at}.{key}", f"a number in [0, {hi:g}]", value)
     return float(value)
 
 
@@ -68,9 +67,9 @@ def _vec(doc: Document, value: Any, at: str, default: Vec3, xyz: bool) -> Vec3:
     if xyz and isinstance(value, dict):
         value = [value.get(k, 0.0) for k in "xyz"]
     ok = isinstance(value, list) and len(value) == 3
-    if ok and all((_index(v) or isinstance(v, float)) and math.isfinite(v) for v in value):
+    if ok and all((_index(v) or isinstance(v, float)) and abs(v) <= 1e6 for v in value):
         return (float(value[0]), float(value[1]), float(value[2]))
-    raise doc.fail(at, "{x, y, z} numbers" if xyz else "3 finite numbers", value)
+    raise doc.fail(at, "{x, y, z} numbers" if xyz else "3 numbers", value)
 
 
 def _joint_of(doc: Document, node: Any, by_node: dict[int, int], at: str) -> int:
@@ -159,7 +158,7 @@ def springs1(
                 parent = base.joints[idx[-1]].name
                 raise doc.fail(f"{jat}.node", f"a child of the joint before ({parent})", j["node"])
             for key, default in DEFAULTS.items():
-                hi = 1.0 if key == "dragForce" else math.inf
+                hi = 1.0 if key == "dragForce" else 1e6
                 settings[key].append(_num(doc, j, key, jat, default, hi))
             dirs.append(
                 _vec(doc, j.get("gravityDir"), f"{jat}.gravityDir", (0.0, -1.0, 0.0), False)

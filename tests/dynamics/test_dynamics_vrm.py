@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 import pygltflib
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from puppet.character import load_character
 from puppet.character.rig import SPRING_MASS, VRM_FRAME_HZ
@@ -282,3 +284,36 @@ def _at(p: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, 3] = p
     return out
+
+
+_ANY = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False),  # what JSON can carry
+    st.integers(-(10**12), 10**12),
+    st.booleans(),
+    st.text(max_size=3),
+    st.none(),
+)
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    key=st.sampled_from(["stiffness", "dragForce", "gravityPower", "hitRadius", "gravityDir"]),
+    value=st.one_of(_ANY, st.lists(_ANY, max_size=4)),
+    radius=_ANY,
+)
+def test_any_spring_value_loads_or_is_one_line_about_the_vrm(
+    tmp_path: Path, key: str, value: Any, radius: Any
+) -> None:
+    g = _gltf()
+    spring = tail_spring(g, **{key: value})
+    spring["colliders"][0]["shape"]["sphere"]["radius"] = radius
+    try:
+        cfg = load(config(tmp_path, vrm1(tmp_path, spring)))
+    except ConfigError as exc:
+        text = str(exc)
+        assert "\n" not in text and "VRMC_springBone" in text and "springy.vrm" in text
+    else:
+        for chain in cfg.sections["dynamics"].chains:
+            assert math.isfinite(chain.stiffness) and math.isfinite(chain.gravity_power)

@@ -32,8 +32,21 @@ DOC["extensions"] = {
         "lookAt": {"type": "bone", "offsetFromHeadBone": [0, 0.05, 0]},
     },
     "VRMC_springBone": {
-        "springs": [{"name": "tail", "joints": [{"node": 4, "stiffness": 1.0}, {"node": 5}]}],
-        "colliders": [{"node": 3}],
+        "springs": [
+            {
+                "name": "tail",
+                "joints": [{"node": 4, "stiffness": 1.0}, {"node": 5}],
+                "colliderGroups": [0],
+            }
+        ],
+        "colliders": [
+            {"node": 3, "shape": {"sphere": {"offset": [0, 0.1, 0], "radius": 0.1}}},
+            {
+                "node": 2,
+                "shape": {"capsule": {"offset": [0, 0, 0], "tail": [0, 0.2, 0], "radius": 0.05}},
+            },
+        ],
+        "colliderGroups": [{"colliders": [0, 1]}],
     },
 }
 VRM0 = {
@@ -45,7 +58,19 @@ VRM0 = {
         "firstPersonBoneOffset": {"x": 0, "y": 0.06, "z": 0},
         "lookAtHorizontalInner": {"xRange": 90},
     },
-    "secondaryAnimation": {"boneGroups": [{"bones": [4], "stiffiness": 1}], "colliderGroups": [{}]},
+    "secondaryAnimation": {
+        "boneGroups": [
+            {
+                "bones": [4],
+                "stiffiness": 1,
+                "gravityDir": {"x": 0, "y": -1, "z": 0},
+                "colliderGroups": [0],
+            }
+        ],
+        "colliderGroups": [
+            {"node": 3, "colliders": [{"offset": {"x": 0, "y": 0.1, "z": 0}, "radius": 0.1}]}
+        ],
+    },
 }
 URDF = (Path(__file__).resolve().parent.parent / "data" / "characters" / "nodder.urdf").read_text()
 FUZZ = settings(max_examples=150, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
