@@ -12,7 +12,7 @@ import numpy as np
 
 from puppet.character import load_character
 from puppet.character.model import Character
-from puppet.character.rig import joint_tables, look_at_ik
+from puppet.character.rig import joint_tables, look_at_ik, spring_tables
 from puppet.errors import ConfigError
 
 
@@ -130,12 +130,32 @@ def text(character: Character, path: Path) -> str:
         lines.append('# kind = "hinge"   # ball (default) | hinge | prismatic | fixed')
         lines.append(f"# axis = {_axis_guess(t['bone_axis'])}")
         lines.append("# limits = [[-90, 90]]")
+    springs = spring_tables(character)
+    if springs:
+        import tomlkit
+
+        lines += ["", "# the VRM's spring bones, read as these [[dynamics]] chains by themselves"]
+        lines.append(
+            "# (a config chain of the same name replaces one; [rig] springs = false: none)"
+        )
+        text = tomlkit.dumps({"dynamics": [_rounded(t) for t in springs]})
+        lines += [f"# {line}" if line else "#" for line in text.strip().splitlines()]
     if look is not None:
         lines += ["", "# the VRM lookAt as an IK look-at goal (bind ik.look.x|y|z):"]
         lines += _toml_tables("ik.goals", look["goals"]) + _toml_tables(
             "ik.constraints", look["constraints"]
         )
     return "\n".join(lines)
+
+
+def _rounded(value: Any) -> Any:
+    if isinstance(value, float):
+        return round(value, 6)
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return value
 
 
 def _toml_tables(key: str, tables: list[dict[str, Any]]) -> list[str]:

@@ -317,3 +317,22 @@ def test_any_spring_value_loads_or_is_one_line_about_the_vrm(
     else:
         for chain in cfg.sections["dynamics"].chains:
             assert math.isfinite(chain.stiffness) and math.isfinite(chain.gravity_power)
+
+
+def test_rig_show_prints_the_chains_as_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import tomllib
+
+    from puppet.cli import main
+
+    vrm = vrm1(tmp_path, tail_spring(_gltf(), stiffness=2.0))
+    assert main(["rig", "show", str(vrm)]) == 0
+    out = capsys.readouterr().out
+    block = out[out.index("# [[dynamics]]") :].split("\n\n")[0]
+    toml = "\n".join(line[2:] for line in block.splitlines() if line.startswith("#"))
+    shown = tomllib.loads(toml)["dynamics"]
+    loaded = load(config(tmp_path, vrm)).sections["dynamics"].chains
+    assert [t["name"] for t in shown] == [c.name for c in loaded]
+    assert shown[0]["stiffness"] == pytest.approx(loaded[0].stiffness, rel=1e-6)
+    assert len(shown[0]["colliders"]) == 2
