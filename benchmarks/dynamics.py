@@ -9,6 +9,10 @@ Keys (``puppet bench dynamics --json``):
 * ``dynamics_us_per_tick_1khz`` — the same at a 1 kHz loop (one sub-step a tick).
 * ``dynamics_us_per_substep`` — (250 Hz tick − 1 kHz tick) / 3: what one more
   sub-step costs; the rest of a tick is reading the pose and writing the joints.
+* ``dynamics_us_per_tick_vrm`` — the 250 Hz tick with the chains as a VRM's
+  spring bones are read (``follow_parent``: each bone's pull turned by its
+  parent, tails placed head first, one bone at a time; 240 Hz sub-steps, one
+  a tick).
 * ``dynamics_python_ref_us`` — ``core``'s fixed pure-Python workload timed in
   this run (the lower of before and after), and ``dynamics_tick_per_ref`` —
   ``dynamics_us_per_tick`` divided by it: comparable across runs on a machine
@@ -23,6 +27,7 @@ import time
 import numpy as np
 
 from puppet.benchmarks.core import python_reference_us
+from puppet.character.rig import VRM_SUBSTEP_HZ
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
 from puppet.dynamics.stage import DynamicsStage
 from puppet.rig import ForwardKinematics, Pose, Skeleton
@@ -31,7 +36,7 @@ from puppet.rig.skeleton import JointKind, JointSpec
 CHAINS, LINKS, COLLIDERS = 4, 10, 10
 
 
-def rig() -> tuple[Skeleton, DynamicsSection]:
+def rig(follow_parent: bool = False) -> tuple[Skeleton, DynamicsSection]:
     joints = [JointSpec("root", None, (0.0, 1.0, 0.0), JointKind.FREE)]
     for b in range(COLLIDERS):
         joints.append(
@@ -54,13 +59,14 @@ def rig() -> tuple[Skeleton, DynamicsSection]:
         joints.append(JointSpec(f"c{c}_end", parent, step))
         chains.append(
             ChainSpec(f"c{c}", f"c{c}_0", f"c{c}_end", gravity_power=9.81, ground=0.5,
-                      colliders=colliders)
+                      colliders=colliders, follow_parent=follow_parent,
+                      substep_hz=VRM_SUBSTEP_HZ if follow_parent else 1000.0)
         )  # fmt: skip
     return Skeleton(joints), DynamicsSection(tuple(chains))
 
 
-def us_per_tick(loop_hz: float, seconds: float) -> float:
-    sk, section = rig()
+def us_per_tick(loop_hz: float, seconds: float, follow_parent: bool = False) -> float:
+    sk, section = rig(follow_parent)
     dyn = DynamicsStage(section, sk)
     pose, fk = Pose(sk), ForwardKinematics(sk)
     q = pose.q
@@ -85,11 +91,13 @@ def run(quick: bool = False) -> dict[str, float | int]:
     ref = python_reference_us()
     tick_250 = us_per_tick(250.0, seconds)
     tick_1k = us_per_tick(1000.0, seconds / 2)
+    tick_vrm = us_per_tick(250.0, seconds / 2, follow_parent=True)
     ref = min(ref, python_reference_us())
     return {
         "dynamics_us_per_tick": round(tick_250, 1),
         "dynamics_us_per_tick_1khz": round(tick_1k, 1),
         "dynamics_us_per_substep": round((tick_250 - tick_1k) / 3.0, 1),
+        "dynamics_us_per_tick_vrm": round(tick_vrm, 1),
         "dynamics_spring_joints": CHAINS * LINKS,
         "dynamics_colliders": COLLIDERS,
         "dynamics_python_ref_us": round(ref, 2),

@@ -100,7 +100,12 @@ SPRING_MASS = 0.05  # kg per particle: any value, the VRM factors set accelerati
 MOST_DRAG = 0.99  # a dragForce of 1 stops every motion at once: kept just below
 
 
-def spring_tables(character: Character, substep_hz: float = 1000.0) -> list[dict[str, Any]]:
+#: VRM chains step four times per 60 Hz frame: as close to a viewer's motion as 1 kHz
+#: and a quarter of the cost (each follow_parent step places its bones one by one)
+VRM_SUBSTEP_HZ = 240.0
+
+
+def spring_tables(character: Character, substep_hz: float = VRM_SUBSTEP_HZ) -> list[dict[str, Any]]:
     """The character's VRM springs as ``[[dynamics]]`` tables (SI units).
 
     VRM moves a bone's tail each frame by ``(1 − dragForce)`` of its last

@@ -93,6 +93,8 @@ class SpringChains:
         self._follow = np.array([p.follow_parent for p in chains])
         self._any_follow = bool(self._follow.any())
         self._react = (~self._follow).astype(float)[:, None, None]
+        # head-first placement: one pass per bone of the longest follow_parent chain
+        self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
         self.x = np.zeros((c, n + 1, 3))
         self.x_prev = np.zeros((c, n + 1, 3))
         # (time, anchor, bones, capsules) of the last tick
@@ -174,13 +176,13 @@ class SpringChains:
         anim = bones[:, :-1]
         a = anim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", anim, anim)), _EPS)[..., None]
         b = sim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", sim, sim)), _EPS)[..., None]
-        k = np.cross(a, b)
+        k = _cross(a, b)
         c = np.einsum("cnd,cnd->cn", a, b)[..., None]
         v = bones[:, 1:]
         kv = np.einsum("cnd,cnd->cn", k, v)[..., None]
-        turned = v * c + np.cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
+        turned = v * c + _cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
         out = bones.copy()
-        out[:, 1:] = np.where(self._follow[:, None, None], turned, v)
+        np.copyto(out[:, 1:], turned, where=self._follow[:, None, None])
         return out
 
     def _lengths(self, predicted: np.ndarray) -> None:
@@ -191,17 +193,17 @@ class SpringChains:
         d *= self.lengths / np.maximum(norm, _EPS)
         np.cumsum(d, axis=1, out=x[:, 1:])
         x[:, 1:] += x[:, :1]
-        if self._any_follow:  # VRM's order: each tail set at its length from its placed head
-            f = self._follow
-            pred, lengths = predicted[f], self.lengths[f]
-            head = x[f, 0]
-            out = np.empty_like(pred)
-            for n in range(pred.shape[1]):
-                v = pred[:, n] - head
-                v *= lengths[:, n] / np.maximum(np.sqrt(np.einsum("cd,cd->c", v, v)), _EPS)[:, None]
-                head = head + v
-                out[:, n] = head
-            x[f, 1:] = out
+        if self._any_follow:
+            # VRM's order: each tail at its length from its placed head. Each pass places
+            # one more bone exactly, sweeping out from the anchor, all chains at once.
+            follow = self._follow[:, None, None]
+            for _ in range(self._passes - 1):  # the rebuild above placed the first bone
+                d = predicted - x[:, :-1]
+                norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
+                d *= self.lengths / np.maximum(norm, _EPS)
+                np.cumsum(d, axis=1, out=d)
+                d += x[:, :1]
+                np.copyto(x[:, 1:], d, where=follow)
 
     def _collide(self, capsules: np.ndarray) -> None:
         """Push particles out of every capsule they hit, along the shortest way out."""
@@ -219,3 +221,12 @@ class SpringChains:
         np.maximum(depth, 0.0, out=depth)
         depth /= np.maximum(dist, _EPS)
         pts += np.einsum("cnkd,cnk->cnd", ap, depth)
+
+
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (np.cross costs several times more on small arrays)."""
+    out: np.ndarray = a[..., _NEXT] * b[..., _LAST] - a[..., _LAST] * b[..., _NEXT]
+    return out
