@@ -20,6 +20,12 @@ array):
 3. **Collisions**: particles are pushed out of capsules (a sphere is a capsule
    of zero length) and above a ground plane, along the shortest way out.
 
+A ``follow_parent`` chain (a VRM's spring bones) differs in two ways: each
+bone's animated vector is first turned the way its simulated parent turned
+(the pull is toward the animated pose *relative to the parent*) and pulls
+nothing back on the parent, and step 2 places each bone from its parent's
+placed end, one bone further out per pass, as a VRM viewer does.
+
 The inputs (anchors, animated bone vectors, collider ends) arrive once per
 loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
