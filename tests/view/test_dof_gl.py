@@ -119,3 +119,32 @@ def test_puppet_render_takes_the_aperture_and_focus(tmp_path: Path) -> None:
     assert np.array_equal(images[0], images[1])  # the demo has no [view.dof]: all sharp
     grad = [float((np.diff(im.mean(axis=-1), axis=1) ** 2).sum()) for im in images]
     assert grad[2] < 0.7 * grad[0]  # focused half a metre away: the figure blurs
+
+
+def test_the_viewers_cinematic_cameras_carry_the_configured_lens(offscreen) -> None:  # type: ignore[no-untyped-def]
+    from puppet.config.schema import Where
+    from puppet.view.config import parse_view_section
+    from puppet.view.viewer import CameraMode, Viewer
+
+    orbit = {"target": [0.0, 1.0, 0.0], "distance": 3.2, "yaw_deg": 0.0, "tilt_deg": 0.0,
+             "fov_deg": 45.0}  # fmt: skip
+    table = {"dof": {"aperture": 0.2}, "camera": orbit, "grid": False, "axes": False,
+             "bones": False, "targets": False}  # fmt: skip
+    section = parse_view_section(table, Where("v.toml", "view"), SK)
+    viewer = Viewer(offscreen.ctx, SK, section, mesh_resolution=2)
+    assert viewer.camera().aperture == 0.0  # the orbit camera: all sharp
+    viewer.set_mode(CameraMode.RIG)
+    rig = viewer.camera()
+    assert rig.aperture == 0.2  # the cinematic rig: the lens of [view.dof]
+    np.testing.assert_allclose(rig.position, EYE, atol=1e-9)
+    rig.focus(1.0)  # the focus control (the `,` key) pulls the sharp plane in
+    fbo = offscreen.fbo
+    viewer.show_hud = False
+    viewer.draw(None, (W, H), fbo)
+    near_focus = offscreen.read()
+    rig.focus(3.2)
+    viewer.draw(None, (W, H), fbo)
+    on_subject = offscreen.read()
+    world = _world()
+    assert energy(near_focus, "near", world) < 0.5 * energy(on_subject, "near", world)
+    viewer.renderer.release()
