@@ -163,12 +163,17 @@ def _chain_name(name: str, taken: list[dict[str, Any]]) -> str:
 
 
 def with_springs(
-    data: dict[str, Any], character: Character, rig: dict[str, Any], where: Where
+    data: dict[str, Any],
+    character: Character,
+    rig: dict[str, Any],
+    where: Where,
+    config: RigConfig | None = None,
 ) -> dict[str, Any]:
     """``data`` with the VRM's spring chains after the config's own ``[[dynamics]]``.
 
     A config chain wins: a VRM chain of the same name, or one that swings a
-    joint a config chain swings, is left out.
+    joint a config chain swings, is left out; so is one whose joints the rig
+    (``config``, overrides applied) no longer lets swing (made fixed, say).
     """
     on = rig.get("springs", True)
     if not isinstance(on, bool):
@@ -187,10 +192,13 @@ def with_springs(
         while isinstance(j, str) and j in parent and j != t.get("root"):
             j = parent[j]
             swung.add(j)
+    kinds = {j.name: j.kind for j in config.joints} if config is not None else {}
     kept = [
         t
         for t, s in zip(spring_tables(character), character.springs, strict=True)
-        if t["name"] not in names and not swung & set(s.joints[:-1])
+        if t["name"] not in names
+        and not swung & set(s.joints[:-1])
+        and all(kinds.get(j, "ball") in ("ball", "hinge") for j in s.joints[:-1])
     ]
     return {**data, "dynamics": own + kept}
 

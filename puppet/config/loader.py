@@ -62,7 +62,7 @@ def from_dict(data: dict[str, Any], source: Path) -> Config:
     character = None
     if is_character_rig(rig_table):  # a glTF/VRM/URDF figure: the rig comes from the file
         character, rig = character_rig(rig_table, rig_where)
-        data = with_springs(data, character, rig_table, rig_where)  # a VRM's spring bones
+        data = with_springs(data, character, rig_table, rig_where, rig)  # a VRM's spring bones
     else:
         rig = parse(RigConfig, rig_table, rig_where)
     if not rig.joints:

@@ -107,6 +107,9 @@ def test_config_chains_win_and_springs_can_be_off(tmp_path: Path) -> None:
     own = '[[dynamics]]\nname = "mine"\nroot = "Tail2"\ntip = "Tail4"\n'
     cfg = load(config(tmp_path, vrm, own))
     assert [c.name for c in cfg.sections["dynamics"].chains] == ["mine", "ear_L"]
+    fixed = '[[rig.joints]]\nname = "LeftEar1"\nkind = "fixed"\n'
+    stiff = load(config(tmp_path, vrm, fixed))  # a joint made fixed: its chain swings no more
+    assert [c.name for c in stiff.sections["dynamics"].chains] == ["tail"]
     off = load(config(tmp_path, vrm, "springs = false\n"))
     assert "dynamics" not in off.sections
     with pytest.raises(ConfigError, match=r"rig\.springs.*true or false"):
