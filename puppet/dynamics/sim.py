@@ -20,6 +20,12 @@ array):
 3. **Collisions**: particles are pushed out of capsules (a sphere is a capsule
    of zero length) and above a ground plane, along the shortest way out.
 
+A ``follow_parent`` chain (a VRM's spring bones) differs in two ways: each
+bone's animated vector is first turned the way its simulated parent turned
+(the pull is toward the animated pose *relative to the parent*) and pulls
+nothing back on the parent, and step 2 places each bone from its parent's
+placed end, one bone further out per pass, as a VRM viewer does.
+
 The inputs (anchors, animated bone vectors, collider ends) arrive once per
 loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
@@ -48,6 +54,9 @@ class ChainParams:
     radius: float = 0.02  # particle hit radius (m)
     ground: float | None = None  # ground plane height (world y)
     colliders: tuple[int, ...] = ()  # indices of the capsules this chain hits
+    # pull each bone toward its animated direction as its simulated parent carries it
+    # (VRM spring bones), not toward its animated direction in the world
+    follow_parent: bool = False
 
 
 class SpringChains:
@@ -87,6 +96,11 @@ class SpringChains:
             for j in p.colliders:
                 self._contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
         self._has_colliders = bool(self._contact.any())
+        self._follow = np.array([p.follow_parent for p in chains])
+        self._any_follow = bool(self._follow.any())
+        self._react = (~self._follow).astype(float)[:, None, None]
+        # head-first placement: one pass per bone of the longest follow_parent chain
+        self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
         self.x = np.zeros((c, n + 1, 3))
         self.x_prev = np.zeros((c, n + 1, 3))
         # (time, anchor, bones, capsules) of the last tick
@@ -137,13 +151,18 @@ class SpringChains:
         v *= self._damp
         np.copyto(x_prev, x)
         pts = x[:, 1:]
+        if self._any_follow:
+            bones = self._carried(bones)
         # each bone a spring toward its animated vector, pulling both its ends
         # (equal and opposite, so the springs conserve energy), plus gravity
         spring = x[:, :-1] + bones
         spring -= pts
         spring *= self._k_h2
         pull = spring + self._g_h2
-        pull[:, :-1] -= spring[:, 1:]
+        if self._any_follow:  # VRM's bones: each pulled alone, its parent not pulled back
+            pull[:, :-1] -= spring[:, 1:] * self._react
+        else:
+            pull[:, :-1] -= spring[:, 1:]
         pull += v[:, 1:]
         pull += pts  # the predicted positions
         x[:, 0] = anchor
@@ -153,6 +172,25 @@ class SpringChains:
         if self._has_floor:
             np.maximum(pts[..., 1], self._floor, out=pts[..., 1])
 
+    def _carried(self, bones: np.ndarray) -> np.ndarray:
+        """Bone vectors turned as their simulated parents turn (for ``follow_parent`` chains).
+
+        A child's animated vector is turned by the shortest arc that takes its
+        parent bone's animated direction onto the parent's simulated one.
+        """
+        sim = np.diff(self.x, axis=1)[:, :-1]  # each bone's simulated parent bone
+        anim = bones[:, :-1]
+        a = anim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", anim, anim)), _EPS)[..., None]
+        b = sim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", sim, sim)), _EPS)[..., None]
+        k = _cross(a, b)
+        c = np.einsum("cnd,cnd->cn", a, b)[..., None]
+        v = bones[:, 1:]
+        kv = np.einsum("cnd,cnd->cn", k, v)[..., None]
+        turned = v * c + _cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
+        out = bones.copy()
+        np.copyto(out[:, 1:], turned, where=self._follow[:, None, None])
+        return out
+
     def _lengths(self, predicted: np.ndarray) -> None:
         """Rebuild the chains from their anchors: predicted directions, rest lengths."""
         x = self.x
@@ -161,6 +199,17 @@ class SpringChains:
         d *= self.lengths / np.maximum(norm, _EPS)
         np.cumsum(d, axis=1, out=x[:, 1:])
         x[:, 1:] += x[:, :1]
+        if self._any_follow:
+            # VRM's order: each tail at its length from its placed head. Each pass places
+            # one more bone exactly, sweeping out from the anchor, all chains at once.
+            follow = self._follow[:, None, None]
+            for _ in range(self._passes - 1):  # the rebuild above placed the first bone
+                d = predicted - x[:, :-1]
+                norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
+                d *= self.lengths / np.maximum(norm, _EPS)
+                np.cumsum(d, axis=1, out=d)
+                d += x[:, :1]
+                np.copyto(x[:, 1:], d, where=follow)
 
     def _collide(self, capsules: np.ndarray) -> None:
         """Push particles out of every capsule they hit, along the shortest way out."""
@@ -178,3 +227,12 @@ class SpringChains:
         np.maximum(depth, 0.0, out=depth)
         depth /= np.maximum(dist, _EPS)
         pts += np.einsum("cnkd,cnk->cnd", ap, depth)
+
+
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (np.cross costs several times more on small arrays)."""
+    out: np.ndarray = a[..., _NEXT] * b[..., _LAST] - a[..., _LAST] * b[..., _NEXT]
+    return out
