@@ -127,6 +127,11 @@ class Daemon:
                 mockhub.publish(m.name, endpoint)
                 self._mocks.append((m.name, mock))
                 log.info("mock %s (%s) at %s", m.name, m.kind, endpoint)
+            network = cfg.sections.get("network")
+            if network is not None:  # the one Zenoh session station outputs and drivers share
+                from puppet.network.session import SHARED
+
+                SHARED.configure(network)
             ctx = self.sink_context()
             for o in cfg.outputs:
                 if o.enabled:
@@ -280,4 +285,10 @@ class Daemon:
             "outputs": [o.as_dict() for o in (self.outputs or self.output_statuses())],
             "takes": self.takes(),
             "sink_errors": dict(self.sink_errors),
+            # stations' clock offsets and round trips (driver = "station")
+            "clocks": {
+                p.name: status()
+                for p in self.pumps
+                if callable(status := getattr(p.driver, "clock_status", None))
+            },
         }

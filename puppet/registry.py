@@ -36,6 +36,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "osc": "puppet.drivers.osc.driver:OscDriver",
         "vmc": "puppet.drivers.vmc.driver:VmcDriver",
         "midi": "puppet.drivers.midi.driver:MidiDriver",
+        "station": "puppet.drivers.station.driver:StationDriver",
     },
     "output": {
         "dynamixel": "puppet.drivers.dynamixel.output:DynamixelServoOutput",
@@ -43,6 +44,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
         "recorder": "puppet.take.recorder:RecorderSink",
+        "station": "puppet.outputs.station:StationOutput",
     },
     "section": {
         "ik": "puppet.ik.config:parse_ik_section",

@@ -1,0 +1,1 @@
+"""``driver = "station"``: another daemon's devices, over Zenoh."""
