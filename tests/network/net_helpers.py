@@ -31,7 +31,9 @@ def free_port() -> int:
 def station_config(
     tmp: Path, station: str, network: str, *, channels: int = 2, rate_hz: float = 250.0
 ) -> Path:
-    chans = ", ".join(f'{{ name = "c{i}", kind = "sine", frequency = 1.0 }}' for i in range(channels))
+    chans = ", ".join(
+        f'{{ name = "c{i}", kind = "sine", frequency = 1.0 }}' for i in range(channels)
+    )
     text = f"""
     [daemon]
     rate_hz = {rate_hz}
@@ -54,7 +56,9 @@ def station_config(
     return path
 
 
-def stage_config(tmp: Path, network: str, stations: dict[str, str], *, rate_hz: float = 250.0) -> Path:
+def stage_config(
+    tmp: Path, network: str, stations: dict[str, str], *, rate_hz: float = 250.0
+) -> Path:
     devices = "".join(
         f"""
     [[devices]]
@@ -87,7 +91,9 @@ def env() -> dict[str, str]:
     return e
 
 
-def start_station(config: Path, offset_s: float = 0.0, prefix: tuple[str, ...] = ()) -> subprocess.Popen[str]:
+def start_station(
+    config: Path, offset_s: float = 0.0, prefix: tuple[str, ...] = ()
+) -> subprocess.Popen[str]:
     proc = subprocess.Popen(
         [*prefix, sys.executable, str(STATION_PROC), str(config), repr(offset_s)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=ROOT,

@@ -58,7 +58,9 @@ def test_defaults_are_loopback_and_no_scouting(tmp_path: Path) -> None:
 def test_a_connecting_station_listens_nowhere_unless_told(tmp_path: Path) -> None:
     s = _network(tmp_path, 'stage = "s"\nstation = "arms"\nconnect = ["tcp/10.0.0.2:7447"]\n')
     assert s.listen_endpoints == ()
-    s = _network(tmp_path, 'stage = "s"\nconnect = ["tcp/10.0.0.2:7447"]\nlisten = ["tcp/0.0.0.0:7448"]\n')
+    s = _network(
+        tmp_path, 'stage = "s"\nconnect = ["tcp/10.0.0.2:7447"]\nlisten = ["tcp/0.0.0.0:7448"]\n'
+    )
     assert s.listen_endpoints == ("tcp/0.0.0.0:7448",)
 
 
@@ -86,7 +88,11 @@ def test_tls_paths_are_relative_to_the_config(tmp_path: Path) -> None:
         ('stage = "s"\nmode = "client"', "network.connect", "a router endpoint"),
         ('stage = "s"\nlisten = ["tls/127.0.0.1:1"]', "network.tls.root_ca", "a CA certificate"),
         ('stage = "s"\naccept = ["ok", "no/pe"]', "network.accept[1]", "a station name"),
-        ('stage = "s"\n[network.tls]\nroot_ca = "missing.pem"', "network.tls.root_ca", "existing PEM"),
+        (
+            'stage = "s"\n[network.tls]\nroot_ca = "missing.pem"',
+            "network.tls.root_ca",
+            "existing PEM",
+        ),
         ('stage = "s"\n[network.tls]\nmtls = true', "network.tls.cert", "a PEM file"),
         ('stage = "s"\nscoutin = true', "network.scoutin", "did you mean 'scouting'"),
     ],

@@ -11,7 +11,14 @@ import pytest
 from puppet.config import load
 from puppet.daemon import Daemon
 from puppet.types import Health, Sample
-from tests.network.net_helpers import free_port, stage_config, start_station, station_config, stop, until
+from tests.network.net_helpers import (
+    free_port,
+    stage_config,
+    start_station,
+    station_config,
+    stop,
+    until,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -36,10 +43,14 @@ def _health(daemon: Daemon, name: str) -> Health:
     return next(p.status().health for p in daemon.pumps if p.name == name)
 
 
-def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(tmp_path: Path) -> None:
+def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
+    tmp_path: Path,
+) -> None:
     port = free_port()
     station = station_config(tmp_path, "arms", f'connect = ["tcp/127.0.0.1:{port}"]')
-    stage = Daemon(load(stage_config(tmp_path, f"port = {port}", {"arms": "offline_after_s = 1.0"})))
+    stage = Daemon(
+        load(stage_config(tmp_path, f"port = {port}", {"arms": "offline_after_s = 1.0"}))
+    )
     tap = Tap(stage)
     stage.start()
     proc = start_station(station)
@@ -96,7 +107,9 @@ def test_a_stage_refuses_a_station_it_does_not_accept(tmp_path: Path) -> None:
     stage.start()
     try:
         status = until(
-            lambda: next((p.status() for p in stage.pumps if p.status().health is Health.FAULT), None),
+            lambda: next(
+                (p.status() for p in stage.pumps if p.status().health is Health.FAULT), None
+            ),
             5,
             "the refusal",
         )
