@@ -53,7 +53,7 @@ def make_ca(
                 decipher_only=False,
             ),
             critical=True,
-        )  # fmt: skip
+        )
         .sign(key, hashes.SHA256())
     )
     path = directory / f"{name}.pem"
