@@ -52,7 +52,7 @@ class StationOptions:
     stale_after_s: float = opt(0.25, min=0.001, doc="a remote channel is stale after this")
     offline_after_s: float = opt(2.0, min=0.05, doc="a silent station is offline after this")
     clock_hz: float = opt(4.0, min=0.1, max=100.0, doc="clock pings a second")
-    retime: bool = opt(True, doc="move receive times into this daemon's clock")
+    retime: bool = opt(True, doc="move receive times into this daemon's clock (false: one clock)")
     queue: int = opt(4096, min=16, max=1_000_000, doc="batches kept between reads")
 
     def check(self, where: Where) -> None:
@@ -190,9 +190,11 @@ class StationDriver(DriverBase):
                 self.bad += 1
                 continue
             self._last_batch = arrived
-            offset = self.estimator.offset_at(arrived) if self.options.retime else None
-            if offset is None:  # before the first pong: the arrival, latency included
-                offset = arrived - batch.time
+            offset = 0.0  # retime = false: one clock already (one machine, PTP)
+            if self.options.retime:
+                estimate = self.estimator.offset_at(arrived)
+                # before the first pong: the arrival time, latency included
+                offset = arrived - batch.time if estimate is None else estimate
             for s in batch.to_samples(prefix, offset):
                 if s.channel not in self._specs:
                     local = s.channel[len(prefix) :]

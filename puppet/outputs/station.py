@@ -23,7 +23,7 @@ import logging
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from puppet.clock import Clock
 from puppet.config.schema import opt
@@ -43,6 +43,9 @@ log = logging.getLogger("puppet.outputs.station")
 @dataclass(frozen=True)
 class StationOptions:
     raw: bool = opt(True, doc="publish the raw device channels as read")
+    # "tick": one batch a tick of everything read since; "read": each device read at once
+    # (the lowest latency, one message per read instead of per tick)
+    batch: Literal["tick", "read"] = "tick"
     targets: bool = opt(False, doc="publish the mapped binding targets")
     health_period_s: float = opt(1.0, min=0.05, max=60.0, doc="health is re-sent this often")
     layout_every_s: float = opt(0.5, min=0.05, max=10.0, doc="channel names re-sent this often")
@@ -96,9 +99,20 @@ class StationOutput:
         self._thread.start()
 
     def _on_raw(self, device: str, samples: Sequence[Sample]) -> None:
-        if self._ready.is_set():  # before the session opens, samples would only pile up
+        if not self._ready.is_set():  # before the session opens, samples would only pile up
+            return
+        if self.options.batch == "tick":
             with self._raw_lock:
                 self._raw.extend(samples)
+            return
+        try:  # on the device's reader thread, under the channel table's lock: no waiting
+            with self._raw_lock:
+                data = self._raw_encoder.encode(samples, self.clock.now())
+            self._pubs["channels"].put(data)
+            self.sent += 1
+        except Exception as exc:  # the session closed under us: consume reports the fault
+            self.errors += 1
+            log.debug("station %s: publish on read failed: %s", self.name, exc)
 
     def consume(self, tick: Tick) -> None:
         if not self._ready.is_set():
@@ -113,7 +127,7 @@ class StationOutput:
             self.state.ok(self._detail())
 
     def _publish(self, tick: Tick) -> None:
-        if self.options.raw:
+        if self.options.raw and self.options.batch == "tick":
             with self._raw_lock:
                 raw, self._raw = self._raw, []
             self._pubs["channels"].put(self._raw_encoder.encode(raw, tick.time))

@@ -44,7 +44,10 @@ def main(tmp: Path) -> int:
         station = station_config(tmp, "arms", f'connect = ["tcp/{STAGE_IP}:{PORT}"]')
         proc = start_station(station, prefix=into)
         try:
-            health = lambda: stage.pumps[0].status().health  # noqa: E731
+
+            def health() -> Health:
+                return stage.pumps[0].status().health
+
             until(lambda: health() is Health.OK, 30, "the station across the veth pair")
             partition_s = 3.0
             ticks = stage.loop.stats.summary()["ticks"]
