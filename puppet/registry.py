@@ -87,6 +87,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "dynamics": "puppet.benchmarks.dynamics:run",
         "interop": "puppet.benchmarks.interop:run",
         "character": "puppet.benchmarks.character:run",
+        "network": "puppet.benchmarks.network:run",
     },
 }
 

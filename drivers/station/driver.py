@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import json
 import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
@@ -90,6 +93,7 @@ class StationDriver(DriverBase):
         self._last_batch = -math.inf
         self._opened_at = 0.0
         self._remote: dict[str, Any] = {}
+        self._layouts: dict[int, np.ndarray] = {}
         self._stage = options.stage
 
     def _declare(self, local: str) -> None:
@@ -102,6 +106,17 @@ class StationDriver(DriverBase):
                 stale_after_s=None if clocky else self.options.stale_after_s,
                 description=f"station {self.options.station}: {local}",
             )
+
+    def _adopt(self, layout_id: int, names: Sequence[str]) -> np.ndarray:
+        """A new layout's channels declared; which of them are refused (the reserved clock names)."""
+        refused = np.array([n in CLOCK_CHANNELS or n.count("/") < 1 for n in names], dtype=bool)
+        for name, no in zip(names, refused.tolist()):
+            if not no:
+                self._declare(name)
+        if len(self._layouts) > 64:  # a station restarting with new devices many times over
+            self._layouts.clear()
+        self._layouts[layout_id] = refused
+        return refused
 
     def channels(self) -> Sequence[ChannelSpec]:
         return tuple(self._specs.values())
@@ -195,15 +210,15 @@ class StationDriver(DriverBase):
                 estimate = self.estimator.offset_at(arrived)
                 # before the first pong: the arrival time, latency included
                 offset = arrived - batch.time if estimate is None else estimate
-            for s in batch.to_samples(prefix, offset):
-                if s.channel not in self._specs:
-                    local = s.channel[len(prefix) :]
-                    if local in CLOCK_CHANNELS or not math.isfinite(s.value):
-                        self.bad += 1
-                        continue
-                    self._declare(local)
-                if math.isfinite(s.value):
-                    out.append(s)
+            refused = self._layouts.get(batch.layout_id)
+            if refused is None:
+                refused = self._adopt(batch.layout_id, batch.names)
+            rows = batch.samples
+            bad = refused[rows["index"]] | ~np.isfinite(rows["value"])
+            if bad.any():
+                self.bad += int(bad.sum())
+                batch = dataclasses.replace(batch, samples=rows[~bad])
+            out.extend(batch.to_samples(prefix, offset))
         if self._clock_samples:
             with self._lock:
                 out.extend(self._clock_samples)

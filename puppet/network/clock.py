@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from collections import deque
 from dataclasses import dataclass
 
@@ -55,19 +56,21 @@ class ClockEstimator:
         self.min_drift_span_s = min_drift_span_s
         self.drift = 0.0  # seconds of offset per second
         self.pings = 0
+        self._lock = threading.Lock()  # the pinger adds while the reader re-times
 
     def add(self, t0: float, ts: float, t1: float) -> None:
         """One answered ping (``t1 < t0`` or non-finite values are ignored)."""
         if not (math.isfinite(t0) and math.isfinite(ts) and math.isfinite(t1)) or t1 < t0:
             return
-        self.pings += 1
-        self.window.append(ClockSample(t0, ts, t1))
-        best = min(self.window, key=lambda s: s.rtt)
-        if not self.picks or self.picks[-1] is not best:
-            self.picks.append(best)
-        while self.picks and self.picks[0].mid < t1 - self.drift_window_s:
-            self.picks.popleft()
-        self.drift = self._fit_drift()
+        with self._lock:
+            self.pings += 1
+            self.window.append(ClockSample(t0, ts, t1))
+            best = min(self.window, key=lambda s: s.rtt)
+            if not self.picks or self.picks[-1] is not best:
+                self.picks.append(best)
+            while self.picks and self.picks[0].mid < t1 - self.drift_window_s:
+                self.picks.popleft()
+            self.drift = self._fit_drift()
 
     def _fit_drift(self) -> float:
         if len(self.picks) < 3 or self.picks[-1].mid - self.picks[0].mid < self.min_drift_span_s:
@@ -82,7 +85,8 @@ class ClockEstimator:
         return bool(self.window)
 
     def best(self) -> ClockSample | None:
-        return min(self.window, key=lambda s: s.rtt) if self.window else None
+        with self._lock:
+            return min(self.window, key=lambda s: s.rtt) if self.window else None
 
     def offset_at(self, t: float) -> float | None:
         """The offset at stage time ``t`` (None before the first answer)."""
@@ -97,4 +101,5 @@ class ClockEstimator:
         return None if best is None else best.rtt
 
     def last_rtt(self) -> float | None:
-        return self.window[-1].rtt if self.window else None
+        with self._lock:
+            return self.window[-1].rtt if self.window else None

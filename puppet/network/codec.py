@@ -16,6 +16,7 @@ anything else.
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import zlib
@@ -54,14 +55,21 @@ class Batch:
 
     def to_samples(self, prefix: str = "", offset: float = 0.0) -> list[Sample]:
         """Samples named ``prefix + name``, receive times moved by ``offset`` (into another clock)."""
-        names = [prefix + n for n in self.names]
         rows = self.samples
-        receive = (self.time + offset + rows["receive_ns"] * 1e-9).tolist()
-        device = rows["device"].tolist()
-        return [
-            Sample(names[i], v, None if math.isnan(d) else d, r)
-            for i, v, d, r in zip(rows["index"].tolist(), rows["value"].tolist(), device, receive)
-        ]
+        names = _prefixed(self.names, prefix)[rows["index"]].tolist()
+        receive = (rows["receive_ns"] * 1e-9 + (self.time + offset)).tolist()
+        device_times = rows["device"]
+        nan = np.isnan(device_times)
+        device: list[float | None] = device_times.tolist()
+        if nan.any():
+            for i in np.flatnonzero(nan).tolist():
+                device[i] = None
+        return list(map(Sample._make, zip(names, rows["value"].tolist(), device, receive)))
+
+
+@functools.lru_cache(maxsize=64)
+def _prefixed(names: tuple[str, ...], prefix: str) -> np.ndarray:
+    return np.array([prefix + n for n in names], dtype=object)
 
 
 def layout_id(names: Sequence[str]) -> int:
@@ -95,15 +103,24 @@ class Encoder:
     def encode(self, samples: Sequence[Sample], time: float) -> bytes:
         """One batch of ``samples`` with base ``time`` (the sender's clock, seconds)."""
         rows = np.empty(len(samples), RECORD)
-        n = 0
-        for s in samples:
-            index = self._channel(s.channel)
-            dt = round((s.receive_time - time) * 1e9)
-            if index is None or not -_NS_RANGE <= dt <= _NS_RANGE:
-                self.skipped += 1
-                continue
-            rows[n] = (index, s.value, math.nan if s.device_time is None else s.device_time, dt)
-            n += 1
+        if samples:
+            channels, values, device, receive = zip(*samples)  # columns, transposed in C
+            idx = list(map(self._index.get, channels))
+            if None in idx:  # new channels (or ones that cannot travel: None again)
+                idx = [self._channel(c) if i is None else i for i, c in zip(idx, channels)]
+            known = np.array([i is not None for i in idx]) if None in idx else None
+            rows["index"] = [0 if i is None else i for i in idx] if known is not None else idx
+            rows["value"] = values
+            rows["device"] = np.array(device, dtype=float)  # None → NaN
+            dt = np.rint((np.array(receive) - time) * 1e9)
+            keep = np.abs(dt) <= _NS_RANGE
+            if known is not None:
+                keep &= known
+            rows["receive_ns"] = np.where(keep, dt, 0)
+            if not keep.all():
+                self.skipped += int((~keep).sum())
+                rows = rows[keep]
+        n = len(rows)
         with_layout = self._changed or time - self._layout_sent_at >= self.layout_every_s
         names = b""
         if with_layout:
@@ -115,7 +132,7 @@ class Encoder:
             MAGIC, VERSION, _FLAG_LAYOUT if with_layout else 0, self.seq, time,
             self._layout_id, len(self._names) if with_layout else 0, n,
         )  # fmt: skip
-        return header + names + rows[:n].tobytes()
+        return header + names + rows.tobytes()
 
 
 class Decoder:

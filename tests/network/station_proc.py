@@ -1,49 +1,14 @@
-"""A station daemon in its own process, optionally on a clock offset by a known amount.
+"""``python station_proc.py CONFIG [OFFSET_S]``: a station daemon in its own process.
 
-``python station_proc.py CONFIG [OFFSET_S]``: runs until SIGTERM/SIGINT (or killed);
-prints ``ready`` once started. The offset lets a test (and ``puppet bench network``)
-know the true clock offset the stage should estimate.
+The runner is the benchmark's (:mod:`puppet.benchmarks.network_station`): a
+daemon on a clock offset by a known amount, until SIGTERM.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
-import time
 
-from puppet.config import load
-from puppet.daemon import Daemon
-
-
-class OffsetClock:
-    """The monotonic clock moved by ``offset`` seconds (a station whose clock is off)."""
-
-    def __init__(self, offset: float) -> None:
-        self.offset = offset
-
-    def now(self) -> float:
-        return time.perf_counter() + self.offset
-
-    def sleep(self, seconds: float) -> None:
-        if seconds > 0:
-            time.sleep(seconds)
-
-
-def main(argv: list[str]) -> int:
-    offset = float(argv[1]) if len(argv) > 1 else 0.0
-    daemon = Daemon(load(argv[0]), clock=OffsetClock(offset))
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    daemon.start()
-    print("ready", flush=True)
-    try:
-        daemon.wait(None, stop)
-    finally:
-        daemon.stop()
-    return 0
-
+from puppet.benchmarks.network_station import main
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv[1:]))
