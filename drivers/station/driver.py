@@ -3,9 +3,11 @@
 The station's raw channels (``[[outputs]] kind = "station"`` there) appear
 here as ``<name>/<device>/<channel>``, re-timed into this daemon's clock, with
 the same staleness, hold/ease and health as a local device: a station that
-goes quiet is ``stale``, after ``offline_after_s`` ``offline``, and ``ok``
-again by itself as soon as it is back (the subscription stays; Zenoh dials
-the link again). A remote device in fault shows as a partial fault here.
+goes quiet is ``stale``; one whose session ends (its liveliness token on
+``…/alive`` withdrawn) or that stays silent ``offline_after_s`` is ``offline``
+(the read fails; the pump opens it again with its back-off), and
+``ok`` again by itself once it is back (Zenoh dials the link again). Only
+undecodable batches are a fault with the decoder's reason. A remote device in fault shows as a partial fault here.
 
 The clock: pings on ``puppet/<stage>/<station>/clock`` (a Zenoh query the
 station answers with its time), fast at first and then ``clock_hz``; the
@@ -35,7 +37,7 @@ import numpy as np
 
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
-from puppet.driver import DriverBase
+from puppet.driver import DriverBase, NoiseWatch
 from puppet.errors import DeviceFault, DriverError
 from puppet.network import keys
 from puppet.network.clock import PING, PONG, ClockEstimator
@@ -77,6 +79,8 @@ class StationDriver(DriverBase):
         self.bad = 0  # batches that did not decode
         self.dropped = 0  # batches the full queue lost
         self.decoder = Decoder()
+        self.noise = NoiseWatch(clock)
+        self.last_error = ""
         self._specs: dict[str, ChannelSpec] = {}
         for local in (*options.channels, *CLOCK_CHANNELS):
             self._declare(local)
@@ -94,6 +98,7 @@ class StationDriver(DriverBase):
         self._opened_at = 0.0
         self._remote: dict[str, Any] = {}
         self._layouts: dict[int, np.ndarray] = {}
+        self._alive: bool | None = None  # its liveliness token: None until Zenoh says
         self._stage = options.stage
 
     def _declare(self, local: str) -> None:
@@ -145,11 +150,16 @@ class StationDriver(DriverBase):
             self._subs = [sub]
             health = keys.health(self._stage, station)
             self._subs.append(self._session.declare_subscriber(health, self._on_health))
+            alive = keys.alive(self._stage, station)
+            self._alive = None
+            liveliness = self._session.liveliness()
+            self._subs.append(liveliness.declare_subscriber(alive, self._on_alive, history=True))
         except Exception as exc:
             self._release()
             raise DriverError(f"zenoh subscribe failed: {exc}") from None
         self._opened_at = self.clock.now()
         self._last_batch = -math.inf
+        self.noise.reset()
         self._stop.clear()
         self._pinger = threading.Thread(
             target=self._ping_loop, name=f"clock:{self.name}", daemon=True
@@ -180,6 +190,12 @@ class StationDriver(DriverBase):
         self._queue.append((sample.payload.to_bytes(), self.clock.now()))
         self._wake.set()
 
+    def _on_alive(self, sample: Any) -> None:
+        import zenoh
+
+        self._alive = sample.kind == zenoh.SampleKind.PUT
+        self._wake.set()
+
     def _on_health(self, sample: Any) -> None:
         try:
             body = json.loads(sample.payload.to_bytes())
@@ -201,9 +217,12 @@ class StationDriver(DriverBase):
             payload, arrived = self._queue.popleft()
             try:
                 batch = self.decoder.decode(payload)
-            except CodecError:
+            except CodecError as exc:
                 self.bad += 1
+                self.last_error = str(exc)
+                self.noise.bad(arrived)
                 continue
+            self.noise.good(arrived)
             self._last_batch = arrived
             offset = 0.0  # retime = false: one clock already (one machine, PTP)
             if self.options.retime:
@@ -223,13 +242,23 @@ class StationDriver(DriverBase):
             with self._lock:
                 out.extend(self._clock_samples)
                 self._clock_samples = []
+        if out:
+            return out
+        # Gone (the pump marks it offline and opens it again: a fresh subscription):
+        # its liveliness token withdrawn, or silent too long (a partition keeps the
+        # token until Zenoh's lease runs out). Quiet with the token there is stale.
+        if self._alive is False:
+            raise DriverError(f"station {self.options.station} left (its session closed)")
+        silent = self.clock.now() - max(self._last_batch, self._opened_at)
+        if silent > self.options.offline_after_s:
+            raise DriverError(f"station {self.options.station} silent for {silent:.1f} s")
         return out
 
     def health(self) -> tuple[Health, str] | None:
+        noise = self.noise.only_noise_s()
+        if noise is not None:
+            return Health.FAULT, f"only undecodable batches for {noise:.1f} s: {self.last_error}"
         now = self.clock.now()
-        silent = now - max(self._last_batch, self._opened_at)
-        if silent > self.options.offline_after_s:
-            return Health.OFFLINE, f"station {self.options.station} silent for {silent:.1f} s"
         if now - self._last_batch > self.options.stale_after_s:
             return None  # the pump says stale
         for name, d in sorted(self._remote.items()):
@@ -293,7 +322,9 @@ class StationDriver(DriverBase):
             session.get(key, handler, payload=PING.pack(t0), timeout=1.0)
         except Exception:  # the session closed under us: the next open pings again
             return
-        done.wait(1.5)
+        end = t0 + 1.5
+        while not done.wait(0.05) and not self._stop.is_set() and self.clock.now() < end:
+            pass
         for echoed, ts, t1 in got:
             if echoed == t0:
                 self.estimator.add(t0, ts, t1)

@@ -5,7 +5,8 @@ the last tick (as read: device and receive times, through the recorder's raw
 tap) on ``puppet/<stage>/<station>/channels``, and/or the mapped targets on
 ``…/targets`` (:mod:`puppet.network.codec`); device health on ``…/health``
 (JSON, on a change and once a second) and tick events on ``…/events``. It
-answers the stage's clock pings on ``…/clock`` with its own clock.
+answers the stage's clock pings on ``…/clock`` with its own clock, and holds
+a Zenoh liveliness token on ``…/alive`` while its session is up.
 
 One publisher per key, each ``express`` (sent at once, not held back to fill
 a batch: Zenoh's batching saves bytes at the cost of latency, and a tick is
@@ -73,6 +74,7 @@ class StationOutput:
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
         self._queryable: Any = None
+        self._token: Any = None
         self._raw: list[Sample] = []
         self._raw_lock = threading.Lock()
         self._raw_encoder = Encoder(options.layout_every_s)
@@ -217,11 +219,11 @@ class StationOutput:
             log.debug("station %s: bad clock ping: %s", self.name, exc)
 
     def _undeclare(self) -> None:
-        for obj in (self._queryable, *self._pubs.values()):
+        for obj in (self._token, self._queryable, *self._pubs.values()):
             with contextlib.suppress(Exception):  # already gone with its session
                 obj.undeclare()
         self._pubs.clear()
-        self._queryable = None
+        self._queryable = self._token = None
         session, self._session = self._session, None
         if session is not None:
             SHARED.release(session)

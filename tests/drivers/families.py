@@ -306,6 +306,45 @@ def midi(stack: contextlib.ExitStack) -> Rig:
     )
 
 
+def station(stack: contextlib.ExitStack) -> Rig:
+    """Another daemon's devices over Zenoh: a mock station listening on a free loopback port."""
+    import socket
+
+    from puppet.drivers.station.driver import StationDriver
+    from puppet.mocks.station import StationMock
+    from puppet.network.section import NetworkSection
+    from puppet.network.session import SHARED
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    mock = StationMock(NetworkSection(stage="conformance", station="mock", port=port))
+    mock.start()
+    stack.callback(mock.stop)
+    SHARED.configure(NetworkSection(stage="conformance", connect=(f"tcp/127.0.0.1:{port}",)))
+    stack.callback(SHARED.configure, None)
+    # silence with the station's session up is stale, not gone: offline_after_s beyond the test
+    options = _options(
+        StationDriver,
+        {"station": "mock", "offline_after_s": 30.0, "channels": ["pad/x", "pad/y"]},
+    )
+
+    def garbage(on: bool) -> None:
+        mock.garbage = on
+
+    def silence() -> None:
+        mock.paused = True
+
+    return Rig(
+        lambda: StationDriver("arms", options, MONOTONIC),
+        frozenset({"arms/pad/x", "arms/pad/y"}),
+        mock.unplug,
+        mock.plug,
+        garbage,
+        silence,
+    )
+
+
 FAMILIES: dict[str, Callable[[contextlib.ExitStack], Rig]] = {
     "osc": osc,
     "vmc": vmc,
@@ -316,6 +355,7 @@ FAMILIES: dict[str, Callable[[contextlib.ExitStack], Rig]] = {
     "can": can,
     "can_slcan": can_slcan,
     "dynamixel": dynamixel,
+    "station": station,
 }
 
 

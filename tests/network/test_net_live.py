@@ -43,6 +43,12 @@ def _health(daemon: Daemon, name: str) -> Health:
     return next(p.status().health for p in daemon.pumps if p.name == name)
 
 
+def _fresh(daemon: Daemon, channel: str) -> bool:
+    table = daemon.channels
+    i = table.index(channel)
+    return bool(daemon.clock.now() - table.stamps[i] <= table.stale_after[i])
+
+
 def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
     tmp_path: Path,
 ) -> None:
@@ -69,8 +75,9 @@ def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
 
         ticks = stage.loop.stats.summary()["ticks"]
         stop(proc, kill=True)
-        until(lambda: _health(stage, "arms") is Health.STALE, 3, "stale after the kill")
-        until(lambda: _health(stage, "arms") is Health.OFFLINE, 4, "offline after offline_after_s")
+        until(lambda: not _fresh(stage, "arms/sig/c0"), 3, "its channels stale after the kill")
+        # its session gone (the liveliness token withdrawn): offline without waiting
+        until(lambda: _health(stage, "arms") is Health.OFFLINE, 4, "offline")
         proc = start_station(station)
         until(lambda: _health(stage, "arms") is Health.OK, 20, "ok again after the restart")
         n = len(tap.channel("arms/sig/c0"))
