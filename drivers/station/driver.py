@@ -66,7 +66,8 @@ class StationOptions:
             if (value or key == "station") and not keys.valid_name(value):
                 raise where.key(key).error("a name of letters, digits, '_', '.' or '-'", value)
         for i, name in enumerate(self.channels):
-            if name.count("/") != 1 or name in CLOCK_CHANNELS:
+            parts = name.split("/")
+            if len(parts) < 2 or not all(parts) or name in CLOCK_CHANNELS:
                 raise where.key("channels").index(i).error("a remote '<device>/<channel>'", name)
 
 
@@ -82,7 +83,9 @@ class StationDriver(DriverBase):
         self.noise = NoiseWatch(clock)
         self.last_error = ""
         self._specs: dict[str, ChannelSpec] = {}
-        for local in (*options.channels, *CLOCK_CHANNELS):
+        # Listed channels are known before open (bindings are checked against them);
+        # otherwise none are: the clock's join them at open, the rest as batches name them.
+        for local in (*options.channels, *CLOCK_CHANNELS) if options.channels else ():
             self._declare(local)
         self._queue: collections.deque[tuple[bytes, float]] = collections.deque(
             maxlen=options.queue
@@ -157,6 +160,8 @@ class StationDriver(DriverBase):
         except Exception as exc:
             self._release()
             raise DriverError(f"zenoh subscribe failed: {exc}") from None
+        for local in CLOCK_CHANNELS:
+            self._declare(local)
         self._opened_at = self.clock.now()
         self._last_batch = -math.inf
         self.noise.reset()

@@ -1,15 +1,49 @@
-"""A throwaway CA and certificates for TLS tests (the ``cryptography`` package)."""
+"""A throwaway CA and certificates for TLS tests: ``cryptography`` or, without it, ``openssl``.
+
+:func:`openssl_pki` runs the commands docs/stations.md gives, so a test
+also checks that what the guide says works.
+"""
 
 from __future__ import annotations
 
 import datetime
 import ipaddress
+import subprocess
 from pathlib import Path
 
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+try:
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+except ImportError:  # the openssl command line then
+    HAVE_CRYPTOGRAPHY = False
+else:
+    HAVE_CRYPTOGRAPHY = True
+
+SAN = "subjectAltName=DNS:stage.local,DNS:localhost,IP:127.0.0.1\nextendedKeyUsage=serverAuth,clientAuth"
+
+
+def openssl_pki(directory: Path, ca: str, names: tuple[str, ...]) -> dict[str, Path]:
+    """A CA ``<ca>.pem`` and a cert/key per name signed by it, with docs/stations.md's commands."""
+
+    def run(*args: str) -> None:
+        subprocess.run(
+            ["openssl", *args], cwd=directory, check=True, capture_output=True, timeout=60
+        )
+
+    ec_key = ("-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes")
+    run("req", "-x509", *ec_key, "-days", "2", "-keyout", f"{ca}.key", "-out", f"{ca}.pem",
+        "-subj", f"/CN={ca}")  # fmt: skip
+    ext = directory / "san.ext"
+    ext.write_text(SAN)
+    out = {"ca": directory / f"{ca}.pem"}
+    for who in names:
+        run("req", *ec_key, "-keyout", f"{who}.key", "-out", f"{who}.csr", "-subj", f"/CN={who}")
+        run("x509", "-req", "-in", f"{who}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}.key",
+            "-CAcreateserial", "-days", "2", "-out", f"{who}.pem", "-extfile", ext.name)  # fmt: skip
+        out[who] = directory / f"{who}.pem"
+    return out
 
 
 def _name(cn: str) -> x509.Name:

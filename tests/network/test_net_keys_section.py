@@ -109,3 +109,23 @@ def test_station_driver_options_are_checked(tmp_path: Path) -> None:
     assert "devices[0].options.station" in message and "\n" not in message
     message = error_of(tmp_path, ARM_RIG + device + 'station = "a"\nchannels = ["x"]\n')
     assert "devices[0].options.channels[0]" in message
+
+
+STATION_DEVICE = """
+[network]
+stage = "s"
+[[devices]]
+name = "arms"
+driver = "station"
+[devices.options]
+station = "arms"
+"""
+BINDING = '\n[[bindings]]\nchannel = "arms/waldo/3/position"\ntarget = "arm"\n'
+
+
+def test_bindings_to_remote_channels_are_checked_only_when_listed(tmp_path: Path) -> None:
+    load(write(tmp_path, ARM_RIG + STATION_DEVICE + BINDING))  # unknown until the station speaks
+    listed = STATION_DEVICE + 'channels = ["waldo/3/position", "waldo/4/position"]\n'
+    load(write(tmp_path, ARM_RIG + listed + BINDING))
+    message = error_of(tmp_path, ARM_RIG + listed + BINDING.replace("3/position", "9/position"))
+    assert "bindings[0].channel" in message and "arms/waldo/9/position" in message

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import threading
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from puppet.daemon import Daemon
 from puppet.network.section import NetworkSection, TlsSection
 from puppet.network.session import close_session, open_session
 from puppet.types import Health
+from tests.network.certs import HAVE_CRYPTOGRAPHY, make_ca, make_cert, openssl_pki
 from tests.network.net_helpers import (
     free_port,
     stage_config,
@@ -22,12 +24,28 @@ from tests.network.net_helpers import (
     until,
 )
 
-pytest.importorskip("cryptography")
-from tests.network.certs import make_ca, make_cert
+
+def _openssl(directory: Path) -> dict[str, Any]:
+    """The same PKI from the openssl commands docs/stations.md gives."""
+    if shutil.which("openssl") is None:
+        pytest.skip("neither cryptography nor the openssl command line")
+    mine = openssl_pki(directory, "ca", ("stage", "arms"))
+    (directory / "other").mkdir()
+    other = openssl_pki(directory / "other", "other-ca", ("rogue",))
+
+    def pair(cert: Path) -> tuple[Path, Path]:
+        return cert, cert.with_suffix(".key")
+
+    return {
+        "ca": mine["ca"], "stage": pair(mine["stage"]), "arms": pair(mine["arms"]),
+        "rogue": pair(other["rogue"]), "other_ca": other["ca"],
+    }  # fmt: skip
 
 
 @pytest.fixture
 def pki(tmp_path: Path) -> dict[str, Any]:
+    if not HAVE_CRYPTOGRAPHY:
+        return _openssl(tmp_path)
     ca = make_ca(tmp_path)
     other = make_ca(tmp_path, "other-ca")
     return {
@@ -88,6 +106,12 @@ def test_tls_carries_samples(pki: dict[str, Any]) -> None:
 
 def test_mtls_admits_a_station_with_a_certificate_of_the_ca(pki: dict[str, Any]) -> None:
     assert _delivers(*_sides(pki, free_port()))
+
+
+def test_the_guides_openssl_certificates_work(tmp_path: Path) -> None:
+    pki = _openssl(tmp_path)
+    assert _delivers(*_sides(pki, free_port()))
+    assert not _delivers(*_sides(pki, free_port(), dial="rogue"), timeout=1.5)
 
 
 def test_mtls_refuses_a_station_without_a_certificate(pki: dict[str, Any]) -> None:
