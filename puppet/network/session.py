@@ -35,9 +35,9 @@ def zenoh_config(section: NetworkSection) -> Any:
     put("listen/endpoints", list(section.listen_endpoints))
     put("listen/exit_on_failure", True)  # a port in use is an error, not a silent nothing
     put("connect/endpoints", list(section.connect))
-    # A stage that is not up yet is dialled again and again, never a failed open.
+    # A stage that is not up yet is dialled again and again, never a failed open
+    # (and no connect/timeout_ms: in zenoh 1.10 a timeout of 0 ends the retries).
     put("connect/exit_on_failure", False)
-    put("connect/timeout_ms", 0)
     put(
         "connect/retry", {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
     )

@@ -108,6 +108,21 @@ def test_a_known_clock_offset_is_estimated_and_removed(tmp_path: Path) -> None:
         stage.stop()
 
 
+def test_a_station_started_before_its_stage_connects_once_it_is_up(tmp_path: Path) -> None:
+    port = free_port()
+    proc = start_station(station_config(tmp_path, "arms", f'connect = ["tcp/127.0.0.1:{port}"]'))
+    try:
+        time.sleep(2.0)  # the station dials a stage that is not there yet
+        stage = Daemon(load(stage_config(tmp_path, f"port = {port}", {"arms": ""})))
+        stage.start()
+        try:
+            until(lambda: _health(stage, "arms") is Health.OK, 20, "the early station")
+        finally:
+            stage.stop()
+    finally:
+        stop(proc)
+
+
 def test_a_stage_refuses_a_station_it_does_not_accept(tmp_path: Path) -> None:
     config = stage_config(tmp_path, f'port = {free_port()}\naccept = ["face"]', {"arms": ""})
     stage = Daemon(load(config))
