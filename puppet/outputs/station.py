@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from puppet.clock import Clock
-from puppet.config.schema import opt
+from puppet.config.schema import Where, opt
 from puppet.health import HealthState, OutputStatus
 from puppet.network import keys
 from puppet.network.clock import PING, PONG
@@ -61,6 +61,16 @@ class StationOutput:
     """
 
     Options = StationOptions
+
+    @staticmethod
+    def check_config(options: StationOptions, config: Any, where: Where) -> None:
+        """A station needs its ``[network]`` (the show's and its own name)."""
+        if "network" not in config.sections:
+            raise (
+                Where(where.file)
+                .key("network")
+                .error("a [network] section (stage, station) for the station output", "none")
+            )
 
     def __init__(self, name: str, options: StationOptions, clock: Clock) -> None:
         self.name = name

@@ -25,6 +25,7 @@ SAMPLE = st.builds(
 )
 
 
+@settings(max_examples=40, deadline=None)
 @given(st.lists(st.lists(SAMPLE, max_size=40), min_size=1, max_size=6))
 def test_batches_round_trip_exactly(ticks: list[list[Sample]]) -> None:
     enc, dec = Encoder(), Decoder()

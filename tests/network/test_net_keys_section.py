@@ -129,3 +129,8 @@ def test_bindings_to_remote_channels_are_checked_only_when_listed(tmp_path: Path
     load(write(tmp_path, ARM_RIG + listed + BINDING))
     message = error_of(tmp_path, ARM_RIG + listed + BINDING.replace("3/position", "9/position"))
     assert "bindings[0].channel" in message and "arms/waldo/9/position" in message
+
+
+def test_a_station_output_needs_a_network_section(tmp_path: Path) -> None:
+    message = error_of(tmp_path, ARM_RIG + '\n[[outputs]]\nname = "net"\nkind = "station"\n')
+    assert "network" in message and "station output" in message and "\n" not in message
