@@ -6,10 +6,13 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from puppet.config import load
 from puppet.daemon import Daemon
+from puppet.take.reader import read_take
+from puppet.take.recorder import RecorderSink
 from puppet.types import Health, Sample
 from tests.network.net_helpers import (
     free_port,
@@ -54,9 +57,10 @@ def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
 ) -> None:
     port = free_port()
     station = station_config(tmp_path, "arms", f'connect = ["tcp/127.0.0.1:{port}"]')
-    stage = Daemon(
-        load(stage_config(tmp_path, f"port = {port}", {"arms": "offline_after_s = 1.0"}))
-    )
+    config = stage_config(tmp_path, f"port = {port}", {"arms": "offline_after_s = 1.0"})
+    takes = tmp_path / "takes"
+    stage = Daemon(load(config))
+    stage.add_sink(RecorderSink.for_directory(takes, stage.config, stage.clock))  # --record
     tap = Tap(stage)
     stage.start()
     proc = start_station(station)
@@ -86,6 +90,15 @@ def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
     finally:
         stop(proc)
         stage.stop()
+    # the take marks the gap (health events) and keeps the samples from both sides of it
+    (path,) = takes.glob("*.mcap")
+    take = read_take(path)
+    health = [e["data"]["health"] for e in take.events if e.get("kind") == "health"]
+    assert "offline" in health and "ok" in health[health.index("offline") :], health
+    t, _ = take.raw.series("arms/sig/c0")
+    gap = int(np.argmax(np.diff(t)))
+    assert t[gap + 1] - t[gap] > 0.3 and gap >= 10 and len(t) - gap > 50  # before and after
+    assert "arms/clock/offset_us" in take.raw.names
 
 
 def test_a_known_clock_offset_is_estimated_and_removed(tmp_path: Path) -> None:
