@@ -327,12 +327,15 @@ class StationDriver(DriverBase):
             session.get(key, handler, payload=PING.pack(t0), timeout=1.0)
         except Exception:  # the session closed under us: the next open pings again
             return
+        # The query leaves during get(): time it from the call's middle, not its start
+        # (the call's own cost would count as the way out only and skew the offset).
+        sent = (t0 + self.clock.now()) / 2
         end = t0 + 1.5
         while not done.wait(0.05) and not self._stop.is_set() and self.clock.now() < end:
             pass
         for echoed, ts, t1 in got:
             if echoed == t0:
-                self.estimator.add(t0, ts, t1)
+                self.estimator.add(min(sent, t1), ts, t1)
         offset, rtt = self.estimator.offset_at(t0), self.estimator.rtt()
         if offset is not None and rtt is not None and got:
             t = self.clock.now()
