@@ -73,6 +73,7 @@ def test_station_channels_reach_the_stage_retimed_and_come_back_after_a_kill(
         ages = [seen - s.receive_time for seen, s in recent]
         assert all(-0.005 < age < 0.25 for age in ages), ages
         assert {"arms/sig/c0", "arms/sig/c1"} <= set(stage.channels.names())
+        until(lambda: stage.summary()["clocks"]["arms"]["pings"] >= 16, 10, "16 pongs")
         clock = stage.summary()["clocks"]["arms"]
         assert clock["pings"] > 0 and abs(clock["offset_us"]) < 5000 and clock["rtt_us"] > 0
         assert "offset" in next(p.status().detail for p in stage.pumps)
