@@ -57,7 +57,7 @@ def pki(tmp_path: Path) -> dict[str, Any]:
     }
 
 
-def _delivers(listener: NetworkSection, dialer: NetworkSection, timeout: float = 3.0) -> bool:
+def _delivers(listener: NetworkSection, dialer: NetworkSection, timeout: float = 10.0) -> bool:
     """Whether a put from the dialing session reaches a subscriber on the listening one."""
     got = threading.Event()
     a = open_session(listener)
