@@ -64,7 +64,11 @@ class Batch:
         if nan.any():
             for i in np.flatnonzero(nan).tolist():
                 device[i] = None
-        return list(map(Sample._make, zip(names, rows["value"].tolist(), device, receive)))
+        return list(map(_SAMPLE, zip(names, rows["value"].tolist(), device, receive)))
+
+
+# Samples straight from their fields in C (Sample(...) and Sample._make run Python per sample)
+_SAMPLE = functools.partial(tuple.__new__, Sample)
 
 
 @functools.lru_cache(maxsize=64)
