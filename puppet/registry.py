@@ -36,6 +36,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "osc": "puppet.drivers.osc.driver:OscDriver",
         "vmc": "puppet.drivers.vmc.driver:VmcDriver",
         "midi": "puppet.drivers.midi.driver:MidiDriver",
+        "station": "puppet.drivers.station.driver:StationDriver",
     },
     "output": {
         "dynamixel": "puppet.drivers.dynamixel.output:DynamixelServoOutput",
@@ -43,6 +44,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
         "recorder": "puppet.take.recorder:RecorderSink",
+        "station": "puppet.outputs.station:StationOutput",
     },
     "section": {
         "ik": "puppet.ik.config:parse_ik_section",
@@ -51,6 +53,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "deform": "puppet.deform.config:parse_deform_section",
         "dynamics": "puppet.dynamics.config:parse_dynamics_section",
         "retarget": "puppet.take.retarget_config:parse_retarget_section",
+        "network": "puppet.network.section:parse_network_section",
     },
     "command": {
         "hid": "puppet.drivers.hid.cli",
@@ -90,6 +93,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "character": "puppet.benchmarks.character:run",
         "onboarding": "puppet.benchmarks.onboarding:run",
         "retarget": "puppet.benchmarks.retarget:run",
+        "network": "puppet.benchmarks.network:run",
     },
 }
 
