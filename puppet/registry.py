@@ -50,6 +50,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "view": "puppet.view.config:parse_view_section",
         "deform": "puppet.deform.config:parse_deform_section",
         "dynamics": "puppet.dynamics.config:parse_dynamics_section",
+        "network": "puppet.network.section:parse_network_section",
     },
     "command": {
         "hid": "puppet.drivers.hid.cli",

@@ -30,7 +30,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "puppet.channels", "puppet.anim", "puppet.maths", "puppet.humanoid",
               "puppet.frames", "puppet.progress")),
     ("schema", ("puppet.config.schema",)),
-    ("contract", ("puppet.driver", "puppet.health", "puppet.outputs.safety")),
+    ("contract", ("puppet.driver", "puppet.health", "puppet.outputs.safety",
+                  "puppet.network")),  # the station wire: keys, codec, session, clock
     ("rig", ("puppet.rig", "puppet.deform.lattice")),
     ("files", ("puppet.io", "puppet.take", "puppet.character")),
     ("config", ("puppet.config", "puppet.character.rig")),  # a character file as a rig config
@@ -53,6 +54,9 @@ PLUGIN_API = frozenset({
     "puppet.errors", "puppet.clock", "puppet.threads", "puppet.mockhub", "puppet.compiled",
     "puppet.outputs.safety", "puppet.health",
     "puppet.anim.quat", "puppet.maths.rot", "puppet.humanoid",  # maths and the humanoid bone names
+    # the station wire: drivers/station speaks the keys, codec and clock the station output does
+    "puppet.network", "puppet.network.keys", "puppet.network.codec", "puppet.network.session",
+    "puppet.network.section", "puppet.network.clock",
 })  # fmt: skip
 
 
