@@ -1,4 +1,4 @@
-"""``puppet take …``: info, import, export, reduce, recover, plot, resolve."""
+"""``puppet take …``: info, import, export, reduce, recover, plot, resolve, merge."""
 
 from __future__ import annotations
 
@@ -96,6 +96,29 @@ def register(subparsers: Any) -> None:
     res.add_argument("--rate", type=positive, default=None, help="tick rate (default: the take's)")
     res.add_argument("--salvage", action="store_true", help=SALVAGE_HELP)
     res.set_defaults(func=_guard(cmd_resolve))
+
+    mrg = sub.add_parser(
+        "merge",
+        help="combine station takes (and the stage's) into one take the stage config re-solves",
+        epilog="example:\n  puppet take merge takes/stage/t1.mcap takes/face/t1.mcap "
+        "takes/arms/t1.mcap --out t1-merged.mcap",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    mrg.add_argument(
+        "takes", nargs="+", metavar="TAKE", help="a take file, or STATION=PATH to name its station"
+    )
+    mrg.add_argument("--out", type=Path, required=True, help="the merged take (.mcap)")
+    mrg.add_argument(
+        "--config", type=Path, default=None, help="the stage config (default: the stage take's)"
+    )
+    mrg.add_argument(
+        "--resolve",
+        action="store_true",
+        help="re-solve the merged raw samples through the config "
+        "(always done when no stage take gives solved poses)",
+    )
+    mrg.add_argument("--salvage", action="store_true", help=SALVAGE_HELP)
+    mrg.set_defaults(func=_guard(cmd_merge))
 
 
 def _guard(fn: Any) -> Any:
@@ -295,4 +318,11 @@ def cmd_resolve(args: argparse.Namespace) -> int:
         args.take, out, config_path=args.config, rate_hz=args.rate, salvage=args.salvage
     )
     print(report)
+    return 0
+
+
+def cmd_merge(args: argparse.Namespace) -> int:
+    from puppet.take.merge import merge_and_resolve
+
+    print(merge_and_resolve(args.takes, args.out, args.config, args.resolve, args.salvage))
     return 0

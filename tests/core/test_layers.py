@@ -41,7 +41,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sinks", ("puppet.sink",)),  # a sink is handed the built config and skeleton
     ("pipeline", ("puppet.pipeline",)),
     ("runtime", ("puppet.loop", "puppet.pump", "puppet.status", "puppet.outputs", "puppet.view",
-                 "puppet.take.resolve", "puppet.take.recorder")),
+                 "puppet.take.resolve", "puppet.take.recorder",
+                 "puppet.take.merge")),  # merge re-solves (net-take)
     ("daemon", ("puppet.daemon",)),
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
              "puppet.view.cli", "puppet.character.cli")),
