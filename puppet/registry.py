@@ -43,6 +43,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
         "recorder": "puppet.take.recorder:RecorderSink",
+        "pose": "puppet.network.pose:PoseSink",
+        "take-control": "puppet.network.control:TakeControl",
     },
     "section": {
         "ik": "puppet.ik.config:parse_ik_section",

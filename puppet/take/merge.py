@@ -13,9 +13,11 @@ Which input is which: ``NAME=PATH`` names a station; otherwise a take whose
 recorded config has station devices is the stage, and one whose config has
 ``[network] station = "NAME"`` is that station. Samples the stage received
 live from a merged station are dropped in favour of the station's own record
-(which has no network gaps). Clock offsets (``offset_s`` = station clock −
-stage clock) come from ``clock`` / ``take.sync`` events in either take,
-interpolated over time when the offset drifted; none means the same clock.
+(which has no network gaps). Clock offsets come from the stage's
+``<station>/clock/offset_us`` channel (the station driver's estimate), else
+from ``clock`` / ``take.sync`` events in either take (``offset_s`` = station
+clock − stage clock), interpolated over time when the offset drifted; none
+means the same clock.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ from puppet.take.rigdata import skeleton_to_dict
 from puppet.take.writer import TakeWriter
 
 OFFSET_KINDS = ("clock", "take.sync")
+CLOCK_SUFFIXES = ("/clock/offset_us", "/clock/rtt_us")
+CLOCK_CHANNEL = "clock/offset_us"  # the station driver's estimate, stage − station, µs
 STATION_DRIVER = "station"
 
 
@@ -136,29 +140,40 @@ def _classify(spec: str, salvage: bool) -> tuple[Path, Take, str | None]:
     )
 
 
-def _offsets(station: str, own: Take, stage: Take | None) -> Offsets:
-    """The station's offsets over station time, from its own and the stage's events."""
-    points: list[tuple[float, float]] = []
-    for ev, from_stage in [(e, False) for e in own.events] + [
-        (e, True) for e in (stage.events if stage is not None else [])
-    ]:
-        if ev.get("kind") not in OFFSET_KINDS:
-            continue
-        data = ev.get("data") or {}
-        if data.get("station", station) != station:
-            continue
-        try:
-            offset, t = float(data["offset_s"]), float(ev["t"])
-        except (KeyError, TypeError, ValueError):
-            continue
-        if not (math.isfinite(offset) and math.isfinite(t)):
-            continue
-        points.append((t + offset if from_stage else t, offset))
-    if not points:
-        return Offsets()
-    points.sort()
-    arr = np.array(points, dtype=float)
-    return Offsets(arr[:, 0], arr[:, 1])
+def _offsets(station: str, prefix: str, own: Take, stage: Take | None) -> Offsets:
+    """The station's offsets over station time (station clock − stage clock).
+
+    Best first: the stage's ``<prefix>/clock/offset_us`` channel (the station
+    driver's min-RTT ping estimate, stage − station, at stage times); then
+    ``clock`` events; then the ``take.sync`` events of the take control.
+    """
+    if stage is not None and f"{prefix}/{CLOCK_CHANNEL}" in stage.raw.names:
+        t, us = stage.raw.series(f"{prefix}/{CLOCK_CHANNEL}")
+        ok = np.isfinite(t) & np.isfinite(us)
+        if np.any(ok):
+            offset = -us[ok] * 1e-6
+            order = np.argsort(t[ok] + offset, kind="stable")
+            return Offsets((t[ok] + offset)[order], offset[order])
+    for kind in OFFSET_KINDS:
+        points: list[tuple[float, float]] = []
+        for ev, from_stage in [(e, False) for e in own.events] + [
+            (e, True) for e in (stage.events if stage is not None else [])
+        ]:
+            if ev.get("kind") != kind:
+                continue
+            data = ev.get("data") or {}
+            if data.get("station", station) != station:
+                continue
+            try:
+                off, t0 = float(data["offset_s"]), float(ev["t"])
+            except (KeyError, TypeError, ValueError):
+                continue
+            if math.isfinite(off) and math.isfinite(t0):
+                points.append((t0 + off if from_stage else t0, off))
+        if points:
+            arr = np.array(sorted(points), dtype=float)
+            return Offsets(arr[:, 0], arr[:, 1])
+    return Offsets()
 
 
 def _header(stage: Input | None, config: Any, config_text: str | None, out: Path) -> dict[str, Any]:
@@ -233,7 +248,7 @@ def merge_takes(
                 f"(stations: {', '.join(sorted(known))})"
             )
         st.prefix = known.get(st.station, st.station)
-        st.offsets = _offsets(st.station, st.take, stage.take if stage else None)
+        st.offsets = _offsets(st.station, st.prefix, st.take, stage.take if stage else None)
     header = _header(stage, config, config_text, out)
     notes: list[str] = []
     if stage is None:
@@ -255,7 +270,11 @@ def merge_takes(
         for topic, msg in iter_messages(stage.path):
             data = json.loads(msg.data)
             if topic == fmt.RAW:
-                keep = [not c.startswith(prefixes) for c in data["channels"]]
+                # the stations' own records replace the live copies; their clocks stay
+                keep = [
+                    not c.startswith(prefixes) or c.endswith(CLOCK_SUFFIXES)
+                    for c in data["channels"]
+                ]
                 dropped += keep.count(False)
                 if not any(keep):
                     continue

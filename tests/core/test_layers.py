@@ -42,7 +42,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("pipeline", ("puppet.pipeline",)),
     ("runtime", ("puppet.loop", "puppet.pump", "puppet.status", "puppet.outputs", "puppet.view",
                  "puppet.take.resolve", "puppet.take.recorder",
-                 "puppet.take.merge")),  # merge re-solves (net-take)
+                 "puppet.take.merge",  # merge re-solves (net-take)
+                 "puppet.network.pose", "puppet.network.control")),  # sinks on the wire
     ("daemon", ("puppet.daemon",)),
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
              "puppet.view.cli", "puppet.character.cli")),

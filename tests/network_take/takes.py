@@ -219,7 +219,7 @@ def record(
             with table.lock:
                 table.update_many(samples)
                 for tap in taps:
-                    tap(rename[device].split("/")[0] if rename else device, samples)
+                    tap((rename or {}).get(device, device).split("/")[0], samples)
             i += 1
         for ev in [e for e in pending if e.time <= now]:
             live.post_event(ev)

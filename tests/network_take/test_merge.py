@@ -16,6 +16,7 @@ from puppet.sink import Event
 from puppet.take.merge import merge_and_resolve, merge_takes
 from puppet.take.reader import read_take
 from puppet.take.resolve import resolve_take
+from puppet.types import Sample
 
 TICKS = [k / 100 for k in range(150)]
 ARMS_OFFSET = 7.25  # the arms machine's clock runs 7.25 s ahead of the stage's
@@ -26,12 +27,22 @@ def _station_driver() -> None:
     ensure_station_driver()
 
 
-def _show(tmp_path: Path) -> dict[str, Path]:
-    """A local take, the stage's (lossy live copies) and the two stations' own takes."""
+def _show(tmp_path: Path, *, sync: bool = True, clock: bool = False) -> dict[str, Path]:
+    """A local take, the stage's (lossy live copies) and the two stations' own takes.
+
+    ``sync``: the arms take has the take control's ``take.sync`` event;
+    ``clock``: the stage recorded the station driver's ``arms/clock/offset_us``.
+    """
     feeds = streams()
     local, local_q = record(LOCAL, tmp_path, "local", feeds, ticks=TICKS)
+    stage_feeds = dict(feeds)
+    if clock:  # stage − station, µs, a few pings a second
+        stage_feeds["clock"] = [
+            Sample("arms/clock/offset_us", -ARMS_OFFSET * 1e6, None, 0.25 * k + 0.011)
+            for k in range(6)
+        ]
     stage, _ = record(
-        STAGE, tmp_path, "stage", feeds, ticks=TICKS,
+        STAGE, tmp_path, "stage", stage_feeds, ticks=TICKS,
         rename={"pad": "face/pad", "waldo": "arms/waldo"}, keep=0.7,
     )  # fmt: skip
     face, _ = record(
@@ -40,7 +51,7 @@ def _show(tmp_path: Path) -> dict[str, Path]:
     sync = Event("take.sync", 0.05 + ARMS_OFFSET, {"offset_s": ARMS_OFFSET, "rtt_s": 0.0003})
     arms, _ = record(
         ARMS, tmp_path, "arms", {"waldo": feeds["waldo"]}, ticks=[t + 0.002 for t in TICKS],
-        offset=ARMS_OFFSET, events=[sync],
+        offset=ARMS_OFFSET, events=[sync] if sync else [],
     )  # fmt: skip
     np.save(tmp_path / "local_q.npy", local_q)
     return {"local": local, "stage": stage, "face": face, "arms": arms}
@@ -69,6 +80,18 @@ def test_merged_stations_resolve_like_the_local_take(tmp_path: Path) -> None:
     np.testing.assert_allclose(resolved.q, local_q, atol=1e-9)
     # and it is not so by accident: the stage's live (lossy) poses differ
     assert not np.allclose(take.q, local_q, atol=1e-6)
+
+
+def test_the_station_drivers_clock_channel_retimes(tmp_path: Path) -> None:
+    takes = _show(tmp_path, sync=False, clock=True)
+    merged = tmp_path / "merged.mcap"
+    report = merge_takes([str(takes["stage"]), str(takes["face"]), str(takes["arms"])], merged)
+    assert report.stations["arms"]["offsets"] > 0
+    assert report.stations["arms"]["offset_s"] == pytest.approx(ARMS_OFFSET)
+    assert "arms/clock/offset_us" in read_take(merged).raw.names  # the stage's record stays
+    out = tmp_path / "resolved.mcap"
+    resolve_take(merged, out)
+    np.testing.assert_allclose(read_take(out).q, np.load(tmp_path / "local_q.npy"), atol=1e-9)
 
 
 def test_without_offsets_the_arms_times_stay_and_the_pose_differs(tmp_path: Path) -> None:

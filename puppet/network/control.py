@@ -1,0 +1,247 @@
+"""One take across a show: record start/stop and markers broadcast on ``…/control``.
+
+``[[outputs]] kind = "take-control"`` on every daemon of a show. The *lead*
+(by default the daemon whose config has ``driver = "station"`` devices: the
+stage) publishes, on ``puppet/<stage>/<its station>/control``, every take its
+recorder starts or stops (with the take's name) and every marker; *followers*
+(the stations, a remote recorder) subscribe to every station's control key
+and post the same commands to their own loop, so their recorders record under
+the stage's take name. A follower also writes a ``take.sync`` event into its
+take: the stage's time of the command, its own time on receipt and the offset
+estimate (``offset_s`` = own clock − stage clock) that ``puppet take merge``
+re-times by when no finer clock record (``clock`` events) is there.
+
+Messages are JSON: ``{"cmd": "record.start" | "record.stop" | "marker",
+"take": NAME, "t": stage time, "from": station, "seq": n, "data": {…}}``.
+Reliable and blocking (a missed stop is a take that never ends); they are a
+few a minute.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import queue
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from puppet.clock import MONOTONIC, Clock
+from puppet.health import HealthState, OutputStatus
+from puppet.network import keys
+from puppet.network.pose import acquire_shared, network_section
+from puppet.network.session import SHARED, NetworkError
+from puppet.sink import Event, SinkContext, Tick
+from puppet.threads import name_this_thread
+
+log = logging.getLogger(__name__)
+
+START, STOP, MARK = "record.start", "record.stop", "marker"
+SYNC = "take.sync"
+COMMANDS = (START, STOP, MARK)
+
+
+@dataclass(frozen=True)
+class TakeControlOptions:
+    """``lead``: publish this daemon's takes (default: when it has station devices)."""
+
+    lead: bool | None = None
+
+
+def is_stage(config: Any) -> bool:
+    return any(getattr(d, "driver", "") == "station" for d in getattr(config, "devices", ()))
+
+
+def parse_command(payload: bytes) -> dict[str, Any] | None:
+    """A control message, or None for anything else (logged by the caller)."""
+    try:
+        data = json.loads(payload)
+    except ValueError:
+        return None
+    if not isinstance(data, dict) or data.get("cmd") not in COMMANDS:
+        return None
+    if not isinstance(data.get("t"), int | float) or not isinstance(data.get("from"), str):
+        return None
+    if data["cmd"] == START and not isinstance(data.get("take"), str):
+        return None
+    return data
+
+
+class TakeControl:
+    """The lead publishes take commands, followers apply them (see the module doc)."""
+
+    Options = TakeControlOptions
+
+    def __init__(self, name: str, options: TakeControlOptions, clock: Clock = MONOTONIC) -> None:
+        self.name = name
+        self.options = options
+        self.clock = clock
+        self.state = HealthState(name, "take-control", clock)
+        self.lead = False
+        self.sent = 0
+        self.applied = 0
+        self.ignored = 0
+        self._ctx: SinkContext | None = None
+        self._session: Any = None
+        self._entities: list[Any] = []
+        self._out: queue.Queue[bytes | None] = queue.Queue(1024)
+        self._thread: threading.Thread | None = None
+        self._seq = 0
+        self._station = ""
+        self._key = ""
+        self._open_take: str | None = None  # the lead's take in progress (announced)
+
+    def start(self, ctx: SinkContext) -> None:
+        section = network_section(ctx.config)
+        if section is None:
+            raise NetworkError(f"output {self.name!r} (take-control) needs a [network] section")
+        self._ctx = ctx
+        self._station = section.station
+        self.lead = is_stage(ctx.config) if self.options.lead is None else self.options.lead
+        self._key = keys.control(section.stage, section.station)
+        self._every = keys.every_station(section.stage, "control")
+        self._open()
+        if self.lead:
+            self._thread = threading.Thread(target=self._send, name=f"control:{self.name}")
+            self._thread.daemon = True
+            self._thread.start()
+
+    def _open(self) -> None:
+        import zenoh
+
+        try:
+            self._session = acquire_shared(self._ctx.config if self._ctx else None)
+            if self.lead:
+                pub = self._session.declare_publisher(
+                    self._key,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.INTERACTIVE_HIGH,
+                )
+                self._entities = [pub]
+                self.state.ok(f"leading on {self._key}")
+            else:
+                sub = self._session.declare_subscriber(self._every, self._on_message)
+                self._entities = [sub]
+                self.state.ok(f"following {self._every}")
+        except Exception as exc:
+            self._release()
+            self.state.fault(f"{self._key}: {exc}")
+
+    # -- lead ------------------------------------------------------------------
+
+    def consume(self, tick: Tick) -> None:
+        if not self.lead:
+            if self._session is None and self.state.retry_due():
+                self._open()
+            return
+        for ev in tick.events:
+            message = self._command(ev)
+            if message is not None:
+                try:
+                    self._out.put_nowait(message)
+                except queue.Full:
+                    self.state.fault("control queue full: a take command was lost")
+
+    def _command(self, ev: Event) -> bytes | None:
+        data = dict(ev.data)
+        if data.get("remote"):
+            return None  # applied from another lead: never echoed
+        if ev.kind in (START, STOP):
+            if "take" not in data:
+                return None  # a request to the recorder, not a take that started / stopped
+            take = str(data.pop("take"))
+            self._open_take = take if ev.kind == START else None
+        elif ev.kind == MARK:
+            take = ""
+        else:
+            return None
+        data.pop("name", None)
+        self._seq += 1
+        message = {"cmd": ev.kind, "take": take, "t": ev.time, "from": self._station}
+        message.update(seq=self._seq, data=_jsonable(data))
+        return json.dumps(message).encode()
+
+    def _send(self) -> None:
+        name_this_thread()
+        while (message := self._out.get()) is not None:
+            if not self._entities and self.state.retry_due():
+                self._open()
+            if not self._entities:
+                self.state.fault(f"{self._key}: no session; a take command was lost")
+                continue
+            try:
+                self._entities[0].put(message)
+                self.sent += 1
+            except Exception as exc:
+                self.state.fault(f"{self._key}: put failed: {exc}")
+                self._release()
+
+    # -- follow ----------------------------------------------------------------
+
+    def _on_message(self, sample: Any) -> None:
+        key = keys.parse(str(sample.key_expr))
+        data = parse_command(sample.payload.to_bytes())
+        if data is None or key is None or key[1] == self._station:
+            self.ignored += 1
+            return
+        ctx = self._ctx
+        if ctx is None:
+            return
+        now = self.clock.now()
+        origin = data["from"]
+        cmd = data["cmd"]
+        extra: dict[str, Any] = data["data"] if isinstance(data.get("data"), dict) else {}
+        if cmd == START:
+            ctx.post_event(Event(START, now, {"name": data["take"], "remote": origin}))
+            sync = {
+                "station": self._station,
+                "stage": origin,
+                "stage_time": float(data["t"]),
+                "local_time": now,
+                "offset_s": now - float(data["t"]),  # includes the one-way latency
+                "estimate": "one-way",
+                "take": data["take"],
+            }
+            ctx.post_event(Event(SYNC, now, sync))
+        elif cmd == STOP:
+            ctx.post_event(Event(STOP, now, {"remote": origin}))
+        else:
+            ctx.post_event(Event(MARK, now, {**extra, "remote": origin}))
+        self.applied += 1
+
+    # -- both --------------------------------------------------------------------
+
+    def health(self) -> OutputStatus:
+        return self.state.status()
+
+    def _release(self) -> None:
+        for entity in self._entities:
+            with contextlib.suppress(Exception):
+                entity.undeclare()
+        self._entities = []
+        if self._session is not None:
+            SHARED.release(self._session)
+            self._session = None
+
+    def close(self) -> None:
+        if self.lead and self._open_take is not None:
+            # The recorder's own stop comes after the loop ended: tell the stations here.
+            stop = Event(STOP, self.clock.now(), {"take": self._open_take, "at": "shutdown"})
+            message = self._command(stop)
+            if message is not None:
+                self._out.put(message)
+        if self._thread is not None and self._thread.is_alive():
+            self._out.put(None)  # queued commands (the final stop) go out first
+            self._thread.join(timeout=5)
+        self._release()
+
+
+def _jsonable(data: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        if isinstance(v, str | int | float | bool) or v is None:
+            out[str(k)] = v
+        else:
+            out[str(k)] = str(v)
+    return out
