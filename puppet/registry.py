@@ -61,6 +61,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "play": "puppet.take.play_cli",
         "bench": "puppet.benchmarks.cli",
         "rig": "puppet.character.cli",
+        "show": "puppet.network.show",
+        "remote": "puppet.network.remote",
     },
     "mockserver": {
         "dynamixel": "puppet.mocks.dynamixel.server:DynamixelBusMock",

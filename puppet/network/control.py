@@ -25,9 +25,11 @@ import logging
 import queue
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from puppet.clock import MONOTONIC, Clock
+from puppet.config.schema import opt
 from puppet.health import HealthState, OutputStatus
 from puppet.network import keys
 from puppet.network.pose import acquire_shared, network_section
@@ -47,6 +49,7 @@ class TakeControlOptions:
     """``lead``: publish this daemon's takes (default: when it has station devices)."""
 
     lead: bool | None = None
+    repeat_s: float = opt(1.0, min=0.05, max=60.0, doc="the lead repeats a running take's start")
 
 
 def is_stage(config: Any) -> bool:
@@ -91,6 +94,8 @@ class TakeControl:
         self._station = ""
         self._key = ""
         self._open_take: str | None = None  # the lead's take in progress (announced)
+        self._repeat_at = 0.0
+        self._following: str | None = None  # the lead's take this follower records
 
     def start(self, ctx: SinkContext) -> None:
         section = network_section(ctx.config)
@@ -136,12 +141,20 @@ class TakeControl:
                 self._open()
             return
         for ev in tick.events:
-            message = self._command(ev)
-            if message is not None:
-                try:
-                    self._out.put_nowait(message)
-                except queue.Full:
-                    self.state.fault("control queue full: a take command was lost")
+            self._enqueue(self._command(ev))
+        if self._open_take is not None and tick.time >= self._repeat_at:
+            # A station that joins (or restarts) during a take hears it within repeat_s.
+            self._repeat_at = tick.time + self.options.repeat_s
+            again = Event(START, tick.time, {"take": self._open_take, "repeat": True})
+            self._enqueue(self._command(again))
+
+    def _enqueue(self, message: bytes | None) -> None:
+        if message is None:
+            return
+        try:
+            self._out.put_nowait(message)
+        except queue.Full:
+            self.state.fault("control queue full: a take command was lost")
 
     def _command(self, ev: Event) -> bytes | None:
         data = dict(ev.data)
@@ -151,7 +164,9 @@ class TakeControl:
             if "take" not in data:
                 return None  # a request to the recorder, not a take that started / stopped
             take = str(data.pop("take"))
-            self._open_take = take if ev.kind == START else None
+            if not data.get("repeat"):
+                self._open_take = take if ev.kind == START else None
+                self._repeat_at = ev.time + self.options.repeat_s
         elif ev.kind == MARK:
             take = ""
         else:
@@ -193,7 +208,11 @@ class TakeControl:
         cmd = data["cmd"]
         extra: dict[str, Any] = data["data"] if isinstance(data.get("data"), dict) else {}
         if cmd == START:
-            ctx.post_event(Event(START, now, {"name": data["take"], "remote": origin}))
+            if data["take"] == self._following:
+                return  # a repeat of the take this station records already
+            self._following = data["take"]
+            name = self._free_name(data["take"])
+            ctx.post_event(Event(START, now, {"name": name, "remote": origin}))
             sync = {
                 "station": self._station,
                 "stage": origin,
@@ -202,13 +221,29 @@ class TakeControl:
                 "offset_s": now - float(data["t"]),  # includes the one-way latency
                 "estimate": "one-way",
                 "take": data["take"],
+                "late": bool(extra.get("repeat")),  # joined a take already running
             }
             ctx.post_event(Event(SYNC, now, sync))
         elif cmd == STOP:
+            if self._following is None:
+                return
+            self._following = None
             ctx.post_event(Event(STOP, now, {"remote": origin}))
         else:
             ctx.post_event(Event(MARK, now, {**extra, "remote": origin}))
         self.applied += 1
+
+    def _free_name(self, take: str) -> str:
+        """The take's name, or ``<name>-r2``… when this station has one by that name
+        already (it restarted during the take: the part before the restart is kept)."""
+        config = self._ctx.config if self._ctx is not None else None
+        section = (getattr(config, "sections", None) or {}).get("record")
+        folder = Path(getattr(section, "dir", "takes"))
+        name, n = take, 1
+        while (folder / f"{name}.mcap").exists() or (folder / f"{name}.mcap.partial").exists():
+            n += 1
+            name = f"{take}-r{n}"
+        return name
 
     # -- both --------------------------------------------------------------------
 

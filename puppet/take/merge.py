@@ -12,8 +12,9 @@ re-solves it exactly as it would a take recorded on one machine.
 Which input is which: ``NAME=PATH`` names a station; otherwise a take whose
 recorded config has station devices is the stage, and one whose config has
 ``[network] station = "NAME"`` is that station. Samples the stage received
-live from a merged station are dropped in favour of the station's own record
-(which has no network gaps). Clock offsets come from the stage's
+live from a merged station are dropped where the station's own record covers
+(it has no network gaps) and kept before and after it (a station that joined
+the take late). Clock offsets come from the stage's
 ``<station>/clock/offset_us`` channel (the station driver's estimate), else
 from ``clock`` / ``take.sync`` events in either take (``offset_s`` = station
 clock − stage clock), interpolated over time when the offset drifted; none
@@ -260,7 +261,14 @@ def merge_takes(
             "start_time",
             min(float(s.take.header.get("start_time", 0.0)) - s.offsets.mean for s in stations),
         )
-    prefixes = tuple(f"{st.prefix}/" for st in stations)
+    # Where a station's own take covers (stage time), it replaces the stage's live
+    # copies; before it started (a station that joined late) and after, they stay.
+    spans: dict[str, tuple[float, float]] = {}
+    for st in stations:
+        recv = st.take.raw.receive_time
+        if len(recv):
+            rebased = recv - st.offsets(recv)
+            spans[f"{st.prefix}/"] = (float(rebased.min()), float(rebased.max()))
     raw: list[tuple[float, int, dict[str, Any]]] = []  # (first receive time, order, message)
     rest: list[tuple[float, int, str, dict[str, Any]]] = []
     report_stations: dict[str, dict[str, Any]] = {}
@@ -270,10 +278,9 @@ def merge_takes(
         for topic, msg in iter_messages(stage.path):
             data = json.loads(msg.data)
             if topic == fmt.RAW:
-                # the stations' own records replace the live copies; their clocks stay
                 keep = [
-                    not c.startswith(prefixes) or c.endswith(CLOCK_SUFFIXES)
-                    for c in data["channels"]
+                    _live_kept(c, float(rt), spans)
+                    for c, rt in zip(data["channels"], data["receive_times"], strict=True)
                 ]
                 dropped += keep.count(False)
                 if not any(keep):
@@ -365,6 +372,16 @@ def merge_takes(
     return MergeReport(
         out, report_stations, samples, dropped, None if stage is None else stage.path, notes
     )
+
+
+def _live_kept(channel: str, t: float, spans: dict[str, tuple[float, float]]) -> bool:
+    """Whether a stage sample stays: not a station's, a clock estimate, or outside its take."""
+    if channel.endswith(CLOCK_SUFFIXES):
+        return True
+    for prefix, (lo, hi) in spans.items():
+        if channel.startswith(prefix):
+            return not lo <= t <= hi
+    return True
 
 
 def _select(data: dict[str, Any], keep: list[bool]) -> dict[str, Any]:

@@ -46,7 +46,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
                  "puppet.network.pose", "puppet.network.control")),  # sinks on the wire
     ("daemon", ("puppet.daemon",)),
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
-             "puppet.view.cli", "puppet.character.cli")),
+             "puppet.view.cli", "puppet.character.cli",
+             "puppet.network.show", "puppet.network.remote")),  # show, record/view --stage
 )  # fmt: skip
 ROOT_PACKAGE_LAYER = "base"  # puppet/__init__.py itself
 
