@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 
 ROOT = "puppet"
-KINDS = ("channels", "targets", "health", "events", "control", "pose", "clock")
+KINDS = ("channels", "targets", "health", "events", "control", "pose", "clock", "alive")
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
 
 
@@ -59,6 +59,11 @@ def pose(stage: str, station: str) -> str:
 def clock(stage: str, station: str) -> str:
     """The station's clock queryable: a ping gets the station's time (ping/pong)."""
     return _key(stage, station, "clock")
+
+
+def alive(stage: str, station: str) -> str:
+    """The station's liveliness token: present while its session is (Zenoh liveliness)."""
+    return _key(stage, station, "alive")
 
 
 def every_station(stage: str, kind: str) -> str:
