@@ -292,6 +292,7 @@ class RemoteRecorder:
         self.raw_samples = 0
         self._writer: TakeWriter | None = None
         self._take = ""
+        self._following: str | None = None  # the stage's take being recorded (zenoh thread)
 
     def start(self, take: str | None = None) -> None:
         self._thread.start()
@@ -332,9 +333,11 @@ class RemoteRecorder:
         data = parse_command(sample.payload.to_bytes())
         if data is None:
             return
-        if data["cmd"] == START and data["take"] != self._take:
+        if data["cmd"] == START and data["take"] != self._following:
+            self._following = data["take"]  # here, not in the writer: repeats come quickly
             self._put(("open", data["take"], float(data["t"])), force=True)
-        elif data["cmd"] == STOP:
+        elif data["cmd"] == STOP and self._following is not None:
+            self._following = None
             self._put(("close", float(data["t"])), force=True)
         elif data["cmd"] == MARK:
             self._put(("event", float(data["t"]), MARK, data.get("data") or {}))

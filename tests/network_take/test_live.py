@@ -84,10 +84,10 @@ def test_the_station_records_the_stage_take_and_a_viewer_sees_poses(tmp_path: Pa
         + f'[network]\nstage = "live"\nstation = "face"\nconnect = ["tcp/127.0.0.1:{port}"]\n'
         + '[record]\ndir = "takes/face"\n'
     )
-    lead = _run("run", str(stage), "--headless", "--status", "off", "--duration", "6",
+    lead = _run("run", str(stage), "--headless", "--status", "off", "--duration", "10",
                 "--record", str(tmp_path / "takes" / "stage"), "--json")  # fmt: skip
     time.sleep(1.5)  # the station joins the running take (the lead repeats its start)
-    face = _run("run", str(station), "--headless", "--status", "off", "--duration", "12")
+    face = _run("run", str(station), "--headless", "--status", "off", "--duration", "16")
     view = _run("view", "--stage", "live", "--connect", f"tcp/127.0.0.1:{port}",
                 "--duration", "2.5", "--headless", "--json", "--wait", "20")  # fmt: skip
     _, err = lead.communicate(timeout=90)
@@ -100,8 +100,13 @@ def test_the_station_records_the_stage_take_and_a_viewer_sees_poses(tmp_path: Pa
     take = read_take(face_takes[0])
     kinds = [e["kind"] for e in take.events]
     assert "take.sync" in kinds and kinds.count("record.start") == 1
-    # the stage's stop ended the station's take well before the station's own end
-    assert 1.0 < take.duration < 5.5, take.duration
+    # the stage's stop ended the station's take, long before the station's own end
+    stage_end = read_take(stage_take).events[-1]
+    assert stage_end["kind"] == "record.stop"
+    assert take.duration > 1.0 and take.times[-1] < stage_end["t"] + 0.5, (
+        take.times[-1],
+        stage_end,
+    )
     sync = next(e for e in take.events if e["kind"] == "take.sync")["data"]
     assert sync["late"] is True  # it joined a take already running
     # one machine, one clock: the offset is the link's latency plus the repeat's age
