@@ -9,7 +9,9 @@ re-based into the stage's clock by the recorded clock offsets, in receive-time
 order. Its header carries the stage's config, so ``puppet take resolve``
 re-solves it exactly as it would a take recorded on one machine.
 
-Which input is which: ``NAME=PATH`` names a station; otherwise a take whose
+A station that restarted during the take comes in parts (``T``, ``T-r2``)
+that follow each other in time; they merge as one. Which input is which:
+``NAME=PATH`` names a station; otherwise a take whose
 recorded config has station devices is the stage, and one whose config has
 ``[network] station = "NAME"`` is that station. Samples the stage received
 live from a merged station are dropped where the station's own record covers
@@ -24,6 +26,7 @@ means the same clock.
 from __future__ import annotations
 
 import datetime as _dt
+import itertools
 import json
 import math
 import tomllib
@@ -225,12 +228,7 @@ def merge_takes(
         )
     stage = stages[0] if stages else None
     stations = [Input(p, t, s) for p, t, s in classified if s is not None]
-    seen: dict[str, Path] = {}
-    for st in stations:
-        assert st.station is not None
-        if st.station in seen:
-            raise TakeError(f"station {st.station!r} twice: {seen[st.station]} and {st.path}")
-        seen[st.station] = st.path
+    _check_parts(stations)
     if config_path is None and stage is None:
         raise TakeError("no stage take among the inputs: pass --config STAGE.toml")
     config = load_config(stage.take.header if stage else {}, config_path)
@@ -263,12 +261,13 @@ def merge_takes(
         )
     # Where a station's own take covers (stage time), it replaces the stage's live
     # copies; before it started (a station that joined late) and after, they stay.
-    spans: dict[str, tuple[float, float]] = {}
+    spans: dict[str, list[tuple[float, float]]] = {}
     for st in stations:
         recv = st.take.raw.receive_time
         if len(recv):
             rebased = recv - st.offsets(recv)
-            spans[f"{st.prefix}/"] = (float(rebased.min()), float(rebased.max()))
+            span = (float(rebased.min()), float(rebased.max()))
+            spans.setdefault(f"{st.prefix}/", []).append(span)
     raw: list[tuple[float, int, dict[str, Any]]] = []  # (first receive time, order, message)
     rest: list[tuple[float, int, str, dict[str, Any]]] = []
     report_stations: dict[str, dict[str, Any]] = {}
@@ -316,13 +315,16 @@ def merge_takes(
                 rest.append((t, order, topic, {**data, "t": t, "data": ev}))
             order += 1
         assert st.station is not None
-        report_stations[st.station] = {
-            "take": str(st.path),
-            "prefix": st.prefix,
-            "samples": count,
-            "offset_s": st.offsets.mean,
-            "offsets": len(st.offsets.values),
-        }
+        entry = report_stations.setdefault(
+            st.station, {"takes": [], "prefix": st.prefix, "samples": 0, "offsets": 0}
+        )
+        entry["takes"].append(str(st.path))
+        entry["take"] = entry["takes"][0]
+        entry["samples"] += count
+        entry["offsets"] += len(st.offsets.values)
+        entry["offset_s"] = (
+            st.offsets.mean if len(st.offsets.values) else entry.get("offset_s", 0.0)
+        )
         if not len(st.offsets.values):
             notes.append(
                 f"  {st.station}: no clock offset recorded, its times are kept as they are"
@@ -374,14 +376,39 @@ def merge_takes(
     )
 
 
-def _live_kept(channel: str, t: float, spans: dict[str, tuple[float, float]]) -> bool:
-    """Whether a stage sample stays: not a station's, a clock estimate, or outside its take."""
+def _live_kept(channel: str, t: float, spans: dict[str, list[tuple[float, float]]]) -> bool:
+    """Whether a stage sample stays: not a station's, a clock estimate, or outside its takes."""
     if channel.endswith(CLOCK_SUFFIXES):
         return True
-    for prefix, (lo, hi) in spans.items():
+    for prefix, parts in spans.items():
         if channel.startswith(prefix):
-            return not lo <= t <= hi
+            return not any(lo <= t <= hi for lo, hi in parts)
     return True
+
+
+def _check_parts(stations: Sequence[Input]) -> None:
+    """One station may come in parts (it restarted during the take: ``T`` and ``T-r2``),
+    which must not overlap in time; the same take twice, or overlapping ones, are refused."""
+    by_station: dict[str, list[Input]] = {}
+    for st in stations:
+        assert st.station is not None
+        by_station.setdefault(st.station, []).append(st)
+    for name, parts in by_station.items():
+        if len(parts) < 2:
+            continue
+        ranges = []
+        for part in parts:
+            t = part.take.raw.receive_time
+            if len(t) == 0:
+                raise TakeError(f"{part.path}: a second take of station {name!r} with no samples")
+            ranges.append((float(t.min()), float(t.max()), part.path))
+        ranges.sort()
+        for (_, end, first), (start, _, second) in itertools.pairwise(ranges):
+            if start <= end:
+                raise TakeError(
+                    f"station {name!r} twice over the same time: {first} and {second} "
+                    "(parts of one station's take must follow each other)"
+                )
 
 
 def _select(data: dict[str, Any], keep: list[bool]) -> dict[str, Any]:

@@ -82,6 +82,35 @@ def test_merged_stations_resolve_like_the_local_take(tmp_path: Path) -> None:
     assert not np.allclose(take.q, local_q, atol=1e-6)
 
 
+def _split(src: Path, at: float, tmp: Path) -> tuple[Path, Path]:
+    """A station's take as two parts before/after ``at`` (it restarted there)."""
+    from puppet.take import format as fmt
+    from puppet.take.reader import iter_messages
+    from puppet.take.writer import TakeWriter
+
+    header = read_take(src).header
+    parts = (TakeWriter(tmp / "t1.mcap", header), TakeWriter(tmp / "t1-r2.mcap", header))
+    for topic, msg in iter_messages(src):
+        if topic == fmt.HEADER:
+            continue
+        t = json.loads(msg.data).get("t", 0.0)
+        parts[0 if t < at else 1].copy(topic, msg.log_time, msg.data)
+    return parts[0].finish(), parts[1].finish()
+
+
+def test_a_station_in_two_parts_merges_whole(tmp_path: Path) -> None:
+    takes = _show(tmp_path)
+    (tmp_path / "parts").mkdir()
+    first, second = _split(takes["face"], 0.7, tmp_path / "parts")
+    merged = tmp_path / "merged.mcap"
+    specs = [str(takes["stage"]), f"face={first}", f"face={second}", str(takes["arms"])]
+    report = merge_takes(specs, merged)
+    assert len(report.stations["face"]["takes"]) == 2
+    out = tmp_path / "resolved.mcap"
+    resolve_take(merged, out)
+    np.testing.assert_allclose(read_take(out).q, np.load(tmp_path / "local_q.npy"), atol=1e-9)
+
+
 def test_the_station_drivers_clock_channel_retimes(tmp_path: Path) -> None:
     takes = _show(tmp_path, sync=False, clock=True)
     merged = tmp_path / "merged.mcap"
@@ -138,7 +167,7 @@ def test_bad_inputs_are_one_line_errors(tmp_path: Path) -> None:
         merge_takes([str(takes["face"])], out)
     with pytest.raises(TakeError, match="more than one stage take"):
         merge_takes([str(takes["stage"]), str(takes["stage"])], out)
-    with pytest.raises(TakeError, match="station 'face' twice"):
+    with pytest.raises(TakeError, match="station 'face' twice over the same time"):
         merge_takes([str(takes["stage"]), str(takes["face"]), f"face={takes['face']}"], out)
     with pytest.raises(TakeError, match="not a station device of the stage config"):
         merge_takes([str(takes["stage"]), f"legs={takes['face']}"], out)
