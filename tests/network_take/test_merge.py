@@ -208,3 +208,18 @@ def test_cli_merge_then_info(tmp_path: Path, repo: Path) -> None:
         capture_output=True, text=True, env=env, timeout=120,
     )  # fmt: skip
     assert json.loads(info.stdout)["complete"] is True
+
+
+@pytest.mark.gl
+def test_render_draws_a_merged_take(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from puppet.cli import main
+
+    takes = _show(tmp_path)
+    merged = tmp_path / "merged.mcap"
+    merge_and_resolve([str(takes["stage"]), str(takes["face"]), str(takes["arms"])], merged)
+    png = tmp_path / "frame.png"
+    assert main(["render", str(merged), "--out", str(png), "--time", "1", "--size", "160x120"]) == 0
+    pixels = np.asarray(Image.open(png))
+    assert pixels.shape == (120, 160, 3) and pixels.std() > 3
