@@ -11,6 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -184,7 +185,7 @@ def record(
     cfg = load(path)
     table = ChannelTable()
     live = Pipeline(cfg, table)
-    taps: list = []
+    taps: list[Any] = []
     ctx = SinkContext(
         skeleton=live.skeleton,
         channel_names=table.names,

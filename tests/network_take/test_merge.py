@@ -48,10 +48,10 @@ def _show(tmp_path: Path, *, sync: bool = True, clock: bool = False) -> dict[str
     face, _ = record(
         FACE, tmp_path, "face", {"pad": feeds["pad"]}, ticks=[t + 0.004 for t in TICKS]
     )
-    sync = Event("take.sync", 0.05 + ARMS_OFFSET, {"offset_s": ARMS_OFFSET, "rtt_s": 0.0003})
+    sync_event = Event("take.sync", 0.05 + ARMS_OFFSET, {"offset_s": ARMS_OFFSET, "rtt_s": 3e-4})
     arms, _ = record(
         ARMS, tmp_path, "arms", {"waldo": feeds["waldo"]}, ticks=[t + 0.002 for t in TICKS],
-        offset=ARMS_OFFSET, events=[sync] if sync else [],
+        offset=ARMS_OFFSET, events=[sync_event] if sync else [],
     )  # fmt: skip
     np.save(tmp_path / "local_q.npy", local_q)
     return {"local": local, "stage": stage, "face": face, "arms": arms}

@@ -19,6 +19,7 @@ from puppet.errors import ConfigError
 from puppet.network import control as control_mod
 from puppet.network.control import TakeControl, TakeControlOptions, parse_command
 from puppet.network.pose import PoseError, decode_pose, encode_pose
+from puppet.network.session import SHARED
 from puppet.network.show import Child, ShowSection, StationEntry, load_show
 from puppet.sink import Event, SinkContext, Tick
 
@@ -31,7 +32,9 @@ floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
     st.lists(floats, max_size=64),
     st.lists(floats, max_size=16),
 )
-def test_pose_round_trips_bit_for_bit(tick: int, t: float, q: list[float], targets: list[float]):
+def test_pose_round_trips_bit_for_bit(
+    tick: int, t: float, q: list[float], targets: list[float]
+) -> None:
     frame = decode_pose(encode_pose(tick, t, 123.5, np.array(q), np.array(targets)), 7.0)
     assert frame.tick == tick and frame.t == t and frame.wall == 123.5 and frame.received == 7.0
     assert np.array_equal(frame.q, np.array(q, dtype=float), equal_nan=True)
@@ -64,7 +67,8 @@ def test_control_parser_takes_only_commands(data: bytes) -> None:
 
 class FakeEntity:
     def __init__(self, key: str, callback: Any = None) -> None:
-        self.key, self.callback, self.puts = key, callback, []
+        self.key, self.callback = key, callback
+        self.puts: list[bytes] = []
 
     def put(self, payload: bytes) -> None:
         self.puts.append(payload)
@@ -92,7 +96,9 @@ class FakeSample:
         self.payload = type("P", (), {"to_bytes": lambda _self: payload})()
 
 
-def _control(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, lead: bool | None, config: str):
+def _control(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, lead: bool | None, config: str
+) -> tuple[TakeControl, FakeSession, list[Event]]:
     from puppet.config import load
     from puppet.rig import JointKind, JointSpec, Skeleton
 
@@ -101,7 +107,7 @@ def _control(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, lead: bool | None,
     cfg = load(path)
     session = FakeSession()
     monkeypatch.setattr(control_mod, "acquire_shared", lambda config: session)
-    monkeypatch.setattr(control_mod.SHARED, "release", lambda s: None)
+    monkeypatch.setattr(SHARED, "release", lambda s: None)
     posted: list[Event] = []
     sk = Skeleton([JointSpec("root", None, (0, 0, 0), JointKind.BALL)])
     ctx = SinkContext(sk, lambda: [], [], cfg, lambda cb: None, posted.append)
@@ -130,7 +136,9 @@ def _tick(index: int, t: float, events: tuple[Event, ...]) -> Tick:
     return Tick(index, t, z, np.zeros((0, 4, 4)), z, z, np.zeros(0, dtype=bool), (), events)
 
 
-def test_the_lead_publishes_takes_and_markers_not_requests(monkeypatch, tmp_path) -> None:
+def test_the_lead_publishes_takes_and_markers_not_requests(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     sink, session, _ = _control(monkeypatch, tmp_path, True, STATION.replace("face", "stage"))
     assert sink.lead and session.entities[0].key == "puppet/show1/stage/control"
     sink.consume(_tick(0, 1.0, (Event("record.start", 1.0),)))  # a request, not a take
@@ -146,7 +154,9 @@ def test_the_lead_publishes_takes_and_markers_not_requests(monkeypatch, tmp_path
     assert sent[2]["data"].get("repeat") is True and sent[3]["take"] == "t1"
 
 
-def test_a_follower_records_the_stage_take_once(monkeypatch, tmp_path) -> None:
+def test_a_follower_records_the_stage_take_once(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     sink, session, posted = _control(monkeypatch, tmp_path, None, STATION)
     assert not sink.lead and session.entities[0].key == "puppet/show1/*/control"
     on = session.entities[0].callback
@@ -171,7 +181,9 @@ def test_a_follower_records_the_stage_take_once(monkeypatch, tmp_path) -> None:
     assert posted[2].data["label"] == "cue" and sink.ignored == 2
 
 
-def test_a_restarted_follower_does_not_overwrite_its_first_part(monkeypatch, tmp_path) -> None:
+def test_a_restarted_follower_does_not_overwrite_its_first_part(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     _, session, posted = _control(monkeypatch, tmp_path, None, STATION)
     (tmp_path / "takes").mkdir()
     (tmp_path / "takes" / "t1.mcap").write_bytes(b"")
