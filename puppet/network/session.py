@@ -35,9 +35,9 @@ def zenoh_config(section: NetworkSection) -> Any:
     put("listen/endpoints", list(section.listen_endpoints))
     put("listen/exit_on_failure", True)  # a port in use is an error, not a silent nothing
     put("connect/endpoints", list(section.connect))
-    # A stage that is not up yet is dialled again and again, never a failed open.
+    # A stage that is not up yet is dialled again and again, never a failed open
+    # (and no connect/timeout_ms: in zenoh 1.10 a timeout of 0 ends the retries).
     put("connect/exit_on_failure", False)
-    put("connect/timeout_ms", 0)
     put(
         "connect/retry", {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
     )
@@ -92,13 +92,17 @@ def _one_line(exc: BaseException) -> str:
 
 
 class SharedSession:
-    """The process's one session, opened on the first ``acquire``, closed on the last release."""
+    """The process's one session per section: opened on the first ``acquire``, closed on the last release.
+
+    A daemon started after another in the same process (tests, benchmarks) with
+    another section gets its own session, even while the first one's last user
+    is still letting go.
+    """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._section: NetworkSection | None = None
-        self._session: Any = None
-        self._users = 0
+        self._open: dict[NetworkSection, tuple[Any, int]] = {}
 
     def configure(self, section: NetworkSection | None) -> None:
         """Set the section the session opens with (the daemon, from its config)."""
@@ -112,22 +116,25 @@ class SharedSession:
     def acquire(self) -> Any:
         """The open session; raises :class:`NetworkError` (no section, or the open failed)."""
         with self._lock:
-            if self._section is None:
+            section = self._section
+            if section is None:
                 raise NetworkError("no [network] section in the config (stage, station, endpoints)")
-            if self._session is None or self._session.is_closed():
-                self._session = open_session(self._section)
-            self._users += 1
-            return self._session
+            session, users = self._open.get(section, (None, 0))
+            if session is None or session.is_closed():
+                session, users = open_session(section), 0
+            self._open[section] = (session, users + 1)
+            return session
 
     def release(self, session: Any) -> None:
         with self._lock:
-            if session is not self._session:
-                return
-            self._users -= 1
-            if self._users <= 0:
-                self._users = 0
-                close_session(self._session)
-                self._session = None
+            for section, (held, users) in list(self._open.items()):
+                if held is session:
+                    if users > 1:
+                        self._open[section] = (held, users - 1)
+                    else:
+                        del self._open[section]
+                        close_session(held)
+                    return
 
 
 SHARED = SharedSession()
