@@ -14,7 +14,9 @@ Each station runs as a child process (``puppet run STATION.toml --headless
 its status display and viewer. A station that exits while the show runs is
 reported with its exit code and last line, and started again after a
 back-off (``restart``, at most ``max_restarts`` times; then it is reported as
-given up, and the show goes on without it). Ending the stage (``q``,
+given up, and the show goes on without it); one that exits with code 2 (a
+bad config or option) is not restarted. Every config is checked before
+anything starts. Ending the stage (``q``,
 Ctrl-C, ``--duration``) ends the show: the stage stops first (its last take
 command reaches the stations), then each station gets SIGINT and
 ``stop_timeout_s`` to finish its take, then SIGKILL.
@@ -167,6 +169,10 @@ class Child:
             last = next((line for line in reversed(self.tail) if line.strip()), "")
             self.proc = None
             why = f"exited with code {code}" + (f": {last}" if last else "")
+            if code == 2:  # bad usage or config: starting it again cannot help
+                self.gave_up = True
+                self.say(f"{why}; not restarted (its config or options are wrong)")
+                return
             if not self.entry.restart or self.restarts >= self.show.max_restarts:
                 self.gave_up = True
                 self.say(f"{why}; not restarted ({self.restarts} restarts): the show goes on")
@@ -270,7 +276,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     from puppet.config import load
 
     show = load_show(args.show)
-    stage_cfg = load(show.stage)  # a bad stage config fails before any station starts
+    stage_cfg = load(show.stage)  # a bad config fails before anything starts
+    for entry in show.stations:
+        load(entry.config)
     record = args.record
     if record == "":
         section = stage_cfg.sections.get("record")

@@ -255,3 +255,35 @@ def test_stopping_a_station_sends_sigint_first(tmp_path: Path) -> None:
         child.stop()
     time.sleep(0.2)
     assert child.exits == [0] and "finishing take" in (tmp_path / "log.txt").read_text()
+
+
+def test_a_station_with_a_bad_config_is_not_restarted(tmp_path: Path) -> None:
+    show = ShowSection(stage=tmp_path / "s.toml", max_restarts=5, restart_delay_s=0.0)
+    with (tmp_path / "log.txt").open("w") as out:
+        child = Child(StationEntry("face", tmp_path / "face.toml"), show, out)
+        child.command = lambda: [sys.executable, "-c", "print('config error: x'); exit(2)"]  # type: ignore[method-assign]
+        child.start()
+        deadline = time.monotonic() + 30
+        while not child.gave_up and time.monotonic() < deadline:
+            child.poll(time.monotonic())
+            time.sleep(0.05)
+    assert child.gave_up and child.restarts == 0
+    assert "not restarted (its config or options are wrong)" in (tmp_path / "log.txt").read_text()
+
+
+def test_puppet_show_checks_every_config_first(tmp_path: Path, repo: Path) -> None:
+    import subprocess
+
+    (tmp_path / "stage.toml").write_text((repo / "configs" / "gamepad.toml").read_text())
+    (tmp_path / "demo.toml").write_text((repo / "configs" / "demo.toml").read_text())
+    (tmp_path / "face.toml").write_text("[daemon]\nrate_hz = -1\n")
+    (tmp_path / "show.toml").write_text(
+        '[show]\nstage = "stage.toml"\n[[show.stations]]\nname = "face"\nconfig = "face.toml"\n'
+    )
+    run = subprocess.run(
+        [sys.executable, "-m", "puppet", "show", str(tmp_path / "show.toml"), "--duration", "1"],
+        capture_output=True, text=True, timeout=120,
+        env={"PYTHONPATH": str(repo), "PUPPET_PURE": "1", "PATH": "/usr/bin:/bin"},
+    )  # fmt: skip
+    assert run.returncode == 2 and "face.toml" in run.stderr and "rate_hz" in run.stderr
+    assert "[face] started" not in run.stderr and run.stderr.count("\n") == 1, run.stderr
