@@ -113,7 +113,7 @@ def describe(ctx: SinkContext, section: NetworkSection, rate_hz: float) -> dict[
         "dofs": list(ctx.skeleton.dof_names),
         "targets": list(ctx.target_names),
         "config": text,
-        "config_path": None if source is None else str(source),
+        "config_path": None if source is None else str(Path(source).resolve()),
         "rate_hz": rate_hz,
         "log_time_offset_ns": time.time_ns() - round(MONOTONIC.now() * 1e9),
     }

@@ -408,7 +408,7 @@ class RemoteRecorder:
             "dofs": d["dofs"],
             "targets": d["targets"],
             "channels": [],
-            "devices": [],
+            "devices": _devices(d.get("config")),
             "extra": {"remote": {"stage": self.stage, "recorded_on": "puppet record --stage"}},
         }
         if isinstance(d.get("log_time_offset_ns"), int):
@@ -430,6 +430,22 @@ class RemoteRecorder:
                 entity.undeclare()
         self._q.put(None)
         self._thread.join(timeout=30)
+
+
+def _devices(text: Any) -> list[dict[str, Any]]:
+    """The stage's devices (name, driver) from its config text, for ``take info``."""
+    import tomllib
+
+    try:
+        table = tomllib.loads(text) if isinstance(text, str) else {}
+    except tomllib.TOMLDecodeError:
+        return []
+    devices = table.get("devices", [])
+    return [
+        {"name": str(d.get("name", "")), "driver": str(d.get("driver", "")), "options": {}}
+        for d in (devices if isinstance(devices, list) else [])
+        if isinstance(d, dict)
+    ]
 
 
 def cmd_record(args: argparse.Namespace) -> int:
