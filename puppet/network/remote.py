@@ -46,26 +46,40 @@ from puppet.take.rigdata import skeleton_from_dict
 from puppet.take.writer import TakeWriter, take_path
 
 
+def _name(text: str) -> str:
+    """An argparse type: a stage or station name (bad usage exits 2)."""
+    if not keys.valid_name(text):
+        raise argparse.ArgumentTypeError(f"{text!r}: a name of letters, digits, '_', '.' or '-'")
+    return text
+
+
+def _endpoint(text: str) -> str:
+    proto, sep, address = text.partition("/")
+    if not sep or not proto or not address:
+        raise argparse.ArgumentTypeError(f"{text!r}: an endpoint like tcp/HOST:PORT")
+    return text
+
+
 def _section(args: argparse.Namespace, role: str) -> NetworkSection:
-    if not keys.valid_name(args.stage):
-        raise PuppetError(f"--stage {args.stage!r}: a name of letters, digits, '_', '.' or '-'")
     connect = tuple(args.connect or (f"tcp/127.0.0.1:{DEFAULT_PORT}",))
-    for endpoint in connect:
-        if "/" not in endpoint:
-            raise PuppetError(f"--connect {endpoint!r}: an endpoint like tcp/HOST:PORT")
     return NetworkSection(stage=args.stage, station=role, connect=connect, listen=())
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--stage", required=True, help="the show's name ([network] stage)")
+    p.add_argument("--stage", required=True, type=_name, help="the show's name ([network] stage)")
     p.add_argument(
         "--connect",
         action="append",
+        type=_endpoint,
         metavar="ENDPOINT",
         help=f"the stage's endpoint (repeatable; default tcp/127.0.0.1:{DEFAULT_PORT})",
     )
     p.add_argument(
-        "--from", dest="station", default="stage", help="the stage's [network] station name"
+        "--from",
+        dest="station",
+        default="stage",
+        type=_name,
+        help="the stage's [network] station name",
     )
     p.add_argument("--wait", type=float, default=10.0, metavar="S", help="for the stage to answer")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")

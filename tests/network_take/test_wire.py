@@ -287,3 +287,18 @@ def test_puppet_show_checks_every_config_first(tmp_path: Path, repo: Path) -> No
     )  # fmt: skip
     assert run.returncode == 2 and "face.toml" in run.stderr and "rate_hz" in run.stderr
     assert "[face] started" not in run.stderr and run.stderr.count("\n") == 1, run.stderr
+
+
+def test_remote_commands_fail_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from puppet.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["view", "--stage", "bad name"])
+    assert info.value.code == 2
+    with pytest.raises(SystemExit):
+        main(["record", "--stage", "s", "--connect", "nowhere", "--out", "x"])
+    capsys.readouterr()
+    # nobody there: port 9 on loopback (discard) has no zenoh peer
+    code = main(["view", "--stage", "empty", "--connect", "tcp/127.0.0.1:9", "--wait", "0.5"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "no stage answered" in err, err
