@@ -160,3 +160,51 @@ def test_render_works_on_the_merged_take(show: dict[str, Any], tmp_path: Path) -
 
     pixels = np.asarray(Image.open(png))
     assert pixels.shape == (240, 320, 3) and pixels.std() > 5
+
+
+def test_a_killed_station_is_restarted_and_its_take_parts_merge(tmp_path: Path) -> None:
+    import re
+    import signal
+    import threading
+
+    for kind in ("driver", "output"):
+        if not registry.available(kind, "station"):
+            pytest.skip(f"this tree has no station {kind} (net-core's branch brings it)")
+    (tmp_path / "characters").symlink_to(REPO / "configs" / "characters")
+    stations = tmp_path / "stations"
+    stations.mkdir()
+    port = _free_port()
+    for src in (REPO / "configs" / "stations").glob("*.toml"):
+        (stations / src.name).write_text(src.read_text().replace("7447", str(port)))
+    run = _puppet("show", str(stations / "show.toml"), "--duration", "16", "--record",
+                  "--headless", "--status", "off")  # fmt: skip
+    lines: list[str] = []
+    assert run.stderr is not None
+    reader = threading.Thread(target=lambda: lines.extend(run.stderr or []), daemon=True)
+    reader.start()
+    arms = stations / "takes" / "arms"
+    deadline = time.monotonic() + 60
+    while not list(arms.glob("*.partial")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.5)
+    pid = next(
+        int(m.group(1))
+        for line in list(lines)
+        if (m := re.search(r"\[arms\] started \(pid (\d+)\)", line))
+    )
+    os.kill(pid, signal.SIGKILL)  # mid-take: its take is left as a .partial
+    run.wait(timeout=120)  # (not communicate: the reader thread owns stderr)
+    reader.join(timeout=5)
+    log = "".join(lines)
+    assert "[arms] exited with code -9" in log and "restarting" in log, log[-3000:]
+    (stage_take,) = (stations / "takes" / "stage").glob("*.mcap")
+    parts = sorted(arms.glob("*.mcap"), key=lambda p: len(p.name))  # recovered first, the rest
+    assert [p.name for p in parts] == [stage_take.name, f"{stage_take.stem}-r2.mcap"], parts
+    face = stations / "takes" / "face" / stage_take.name
+    out = tmp_path / "merged.mcap"
+    specs = [str(stage_take), str(face)] + [f"arms={p}" for p in parts]
+    report = merge_and_resolve(specs, out, resolve=True)
+    assert "arms (" in report
+    merged = read_take(out)
+    t, _ = merged.raw.series("arms/waldo/1/position")
+    assert len(t) > 100 and merged.header["extra"]["merged"]["stations"]["arms"]["takes"]
