@@ -41,6 +41,10 @@ def zenoh_config(section: NetworkSection) -> Any:
     put(
         "connect/retry", {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
     )
+    # Room for 16 batches at the priorities stations use (Zenoh's default is 2): a
+    # starved send thread then delays a burst instead of dropping it.
+    put("transport/link/tx/queue/size/real_time", 16)
+    put("transport/link/tx/queue/size/interactive_high", 16)
     put("scouting/multicast/enabled", section.scouting)
     put("scouting/gossip/enabled", section.scouting or section.mode == "client")
     tls = section.tls
