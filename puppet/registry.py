@@ -42,9 +42,9 @@ BUILTINS: dict[str, dict[str, str]] = {
         "osc": "puppet.outputs.osc:OscOutput",
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
-        "recorder": "puppet.take.recorder:RecorderSink",
         "pose": "puppet.network.pose:PoseSink",
         "take-control": "puppet.network.control:TakeControl",
+        "recorder": "puppet.take.recorder:RecorderSink",
     },
     "section": {
         "ik": "puppet.ik.config:parse_ik_section",
