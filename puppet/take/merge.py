@@ -29,6 +29,7 @@ import datetime as _dt
 import itertools
 import json
 import math
+import sys
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,11 +40,13 @@ import numpy as np
 
 from puppet.errors import TakeError
 from puppet.take import format as fmt
-from puppet.take.reader import Take, iter_messages, read_take_salvaging
+from puppet.take.reader import Take, damaged, take_from_scan
 from puppet.take.rigdata import skeleton_to_dict
+from puppet.take.verify import scan_take
 from puppet.take.writer import TakeWriter
 
 OFFSET_KINDS = ("clock", "take.sync")
+_MERGED_TOPICS = (fmt.RAW, fmt.SOLVED, fmt.TARGETS, fmt.EVENTS)  # /tf is recomputed
 CLOCK_SUFFIXES = ("/clock/offset_us", "/clock/rtt_us")
 CLOCK_CHANNEL = "clock/offset_us"  # the station driver's estimate, stage − station, µs
 STATION_DRIVER = "station"
@@ -71,6 +74,7 @@ class Input:
     path: Path
     take: Take
     station: str | None  # None: the stage's own take
+    messages: list[tuple[str, Any]] = field(default_factory=list)  # read once, with the take
     prefix: str = ""
     offsets: Offsets = field(default_factory=Offsets)
 
@@ -122,22 +126,35 @@ def station_devices(table: dict[str, Any]) -> dict[str, str]:
     return found
 
 
-def _classify(spec: str, salvage: bool) -> tuple[Path, Take, str | None]:
+def _read(path: Path, salvage: bool) -> tuple[Take, list[tuple[str, Any]]]:
+    """The take and its intact messages, from one scan of the file."""
+    scan = scan_take(path)
+    if not scan.complete:
+        if not salvage:
+            raise damaged(scan)
+        print(f"puppet take: {scan.salvage_note()}", file=sys.stderr)
+    return take_from_scan(scan), list(scan.messages)
+
+
+Classified = tuple[Path, Take, "str | None", list[tuple[str, Any]]]
+
+
+def _classify(spec: str, salvage: bool) -> Classified:
     name, sep, rest = spec.partition("=")
     explicit = bool(sep) and "/" not in name and not name.endswith(".mcap")
     path = Path(rest if explicit else spec)
     if not path.exists():
         raise TakeError(f"no such take {path}")
-    take = read_take_salvaging(path, salvage)
+    take, messages = _read(path, salvage)
     if explicit:
-        return path, take, name
+        return path, take, name, messages
     table = recorded_config(take.header)
     if station_devices(table):
-        return path, take, None
+        return path, take, None, messages
     network = table.get("network", {})
     station = network.get("station") if isinstance(network, dict) else None
     if isinstance(station, str) and station:
-        return path, take, station
+        return path, take, station, messages
     raise TakeError(
         f"{path}: cannot tell which station recorded it (its config has no "
         "[network] station and no station devices): name it as STATION=PATH"
@@ -219,7 +236,7 @@ def merge_takes(
     if out.exists():
         raise TakeError(f"{out} already exists")
     classified = [_classify(spec, salvage) for spec in inputs]
-    stages = [Input(p, t, None) for p, t, s in classified if s is None]
+    stages = [Input(p, t, None, m) for p, t, s, m in classified if s is None]
     if len(stages) > 1:
         raise TakeError(
             "more than one stage take: "
@@ -227,7 +244,7 @@ def merge_takes(
             + " (name the station ones as STATION=PATH)"
         )
     stage = stages[0] if stages else None
-    stations = [Input(p, t, s) for p, t, s in classified if s is not None]
+    stations = [Input(p, t, s, m) for p, t, s, m in classified if s is not None]
     _check_parts(stations)
     if config_path is None and stage is None:
         raise TakeError("no stage take among the inputs: pass --config STAGE.toml")
@@ -274,7 +291,9 @@ def merge_takes(
     dropped = 0
     order = 0
     if stage is not None:
-        for topic, msg in iter_messages(stage.path):
+        for topic, msg in stage.messages:
+            if topic not in _MERGED_TOPICS:
+                continue
             data = json.loads(msg.data)
             if topic == fmt.RAW:
                 keep = [
@@ -293,7 +312,9 @@ def merge_takes(
             order += 1
     for st in stations:
         count = 0
-        for topic, msg in iter_messages(st.path):
+        for topic, msg in st.messages:
+            if topic not in (fmt.RAW, fmt.EVENTS):
+                continue
             data = json.loads(msg.data)
             if topic == fmt.RAW:
                 recv = np.asarray(data["receive_times"], dtype=float)
@@ -338,7 +359,7 @@ def merge_takes(
     header["extra"] = {
         **(header.get("extra") or {}),
         "merged": {
-            "from": [str(p) for p, _, _ in classified],
+            "from": [str(c[0]) for c in classified],
             "stage": None if stage is None else str(stage.path),
             "stations": report_stations,
         },
