@@ -43,6 +43,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "osc": "puppet.outputs.osc:OscOutput",
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
+        "pose": "puppet.network.pose:PoseSink",
+        "take-control": "puppet.network.control:TakeControl",
         "recorder": "puppet.take.recorder:RecorderSink",
         "station": "puppet.outputs.station:StationOutput",
     },
@@ -64,6 +66,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "rig": "puppet.character.cli",
         "onboard": "puppet.onboard_cli",
         "calibrate": "puppet.calibrate.cli",
+        "show": "puppet.network.show",
+        "remote": "puppet.network.remote",
     },
     "mockserver": {
         "dynamixel": "puppet.mocks.dynamixel.server:DynamixelBusMock",
