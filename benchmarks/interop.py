@@ -100,28 +100,38 @@ def _moving(pipe: Pipeline) -> Any:
 # -- VMC out -------------------------------------------------------------------
 
 
+_FRAME_RECEIVER = r"""
+import socket, sys, time
+# a receiver in its own process (as VSeeFace is): the time each frame's first datagram came
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0))
+s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+print(s.getsockname()[1], flush=True)
+s.settimeout(float(sys.argv[1]))
+frames = []
+try:
+    while True:
+        d = s.recv(65536)
+        if b"/VMC/Ext/OK" in d[:64]:
+            frames.append(time.perf_counter())
+except TimeoutError:
+    pass
+print(" ".join(map(repr, frames)))
+"""
+
+
+def _frame_receiver() -> tuple[subprocess.Popen[str], str]:
+    receiver = subprocess.Popen(
+        [sys.executable, "-c", _FRAME_RECEIVER, "1.0"], stdout=subprocess.PIPE, text=True
+    )
+    assert receiver.stdout is not None
+    return receiver, f"127.0.0.1:{int(receiver.stdout.readline())}"
+
+
 def vmc_out(seconds: float) -> dict[str, float]:
     from puppet.outputs.vmc import VmcOptions, VmcOutput
 
     pipe = Pipeline(from_dict(humanoid_config(), Path("humanoid.toml")))
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(0.2)
-    frames: list[float] = []
-    done = threading.Event()
-
-    def receive() -> None:
-        while not done.is_set():
-            try:
-                data = rx.recv(65536)
-            except TimeoutError:
-                continue
-            if b"/VMC/Ext/OK" in data[:64]:  # a frame's first datagram
-                frames.append(time.perf_counter())
-
-    receiver = threading.Thread(target=receive, daemon=True)
-    receiver.start()
-    dest = f"127.0.0.1:{rx.getsockname()[1]}"
+    receiver, dest = _frame_receiver()
     out = VmcOutput("bench", VmcOptions(destinations=(dest,), preset="none"), MONOTONIC)
     out.start(_ctx(pipe))
     step = _moving(pipe)
@@ -130,18 +140,49 @@ def vmc_out(seconds: float) -> dict[str, float]:
     time.sleep(seconds)
     loop.stop()
     cpu = out.cpu_s
+    frame = out.frame
     out.close()
-    done.set()
-    receiver.join()
-    rx.close()
+    frames = [float(t) for t in receiver.communicate()[0].split()]
     span = frames[-1] - frames[0] if len(frames) > 1 else 0.0
     return {
         "vmc_rate_hz": round((len(frames) - 1) / span, 2) if span else 0.0,
         "vmc_tick_to_datagram_us_p99": _us(list(out.latency_s), 99),
         "vmc_tick_to_datagram_us_p50": _us(list(out.latency_s), 50),
         "vmc_cpu_share": round(cpu / seconds, 4),
-        "vmc_bones": len(out.frame.bones) if out.frame else 0,
+        "vmc_bones": len(frame.bones) if frame else 0,
+        **_vmc_send_floor(pipe, seconds),
     }
+
+
+def _vmc_send_floor(pipe: Pipeline, seconds: float) -> dict[str, float]:
+    """The machine's part of ``vmc_tick_to_datagram``: the same frame's datagrams, encoded
+    once, sent from the same loop on the same schedule (only the sendto calls timed)."""
+    from puppet.outputs.vmc import VmcFrame, VmcOptions
+
+    receiver, dest = _frame_receiver()
+    host, port = dest.split(":")
+    dgrams = VmcFrame(pipe.skeleton, VmcOptions(preset="none")).datagrams(pipe.step(0.0))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.setblocking(False)
+    step = _moving(pipe)
+    took: list[float] = []
+    every = round(250 / 60)
+
+    def tick(now: float) -> None:
+        step(now)
+        if loop.stats.ticks % every == 0:
+            t0 = time.perf_counter()
+            for d in dgrams:
+                tx.sendto(d, (host, int(port)))
+            took.append(time.perf_counter() - t0)
+
+    loop = FixedRateLoop(tick, 250.0)
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    tx.close()
+    receiver.communicate()
+    return {"vmc_send_floor_us_p99": _us(took, 99), "vmc_send_floor_us_p50": _us(took, 50)}
 
 
 # -- end to end ------------------------------------------------------------------

@@ -10,13 +10,56 @@ from typing import Any
 
 import numpy as np
 
-from puppet.anim import quat
+# 4·q_a·q_b (a, b over x, y, z, w) as linear functions of a matrix's 9 entries plus a
+# constant: one matmul gives every candidate row of Shepperd's method at once.
+_OUTER = np.zeros((9, 16))
+_OUTER_ONE = np.zeros(16)
+
+
+def _outer_terms() -> None:
+    terms = {  # (a, b): [(sign, row, col)…] and whether the constant 1 is added
+        (0, 0): ([(1, 0, 0), (-1, 1, 1), (-1, 2, 2)], 1),
+        (1, 1): ([(-1, 0, 0), (1, 1, 1), (-1, 2, 2)], 1),
+        (2, 2): ([(-1, 0, 0), (-1, 1, 1), (1, 2, 2)], 1),
+        (3, 3): ([(1, 0, 0), (1, 1, 1), (1, 2, 2)], 1),
+        (0, 1): ([(1, 0, 1), (1, 1, 0)], 0),
+        (0, 2): ([(1, 0, 2), (1, 2, 0)], 0),
+        (1, 2): ([(1, 1, 2), (1, 2, 1)], 0),
+        (3, 0): ([(1, 2, 1), (-1, 1, 2)], 0),
+        (3, 1): ([(1, 0, 2), (-1, 2, 0)], 0),
+        (3, 2): ([(1, 1, 0), (-1, 0, 1)], 0),
+    }
+    for (a, b), (entries, one) in terms.items():
+        for cell in {4 * a + b, 4 * b + a}:
+            for sign, i, j in entries:
+                _OUTER[3 * i + j, cell] += sign
+            _OUTER_ONE[cell] = one
+
+
+_outer_terms()
+_DIAGONAL = np.array([0, 5, 10, 15])
 
 
 def quats_from_matrices(r: np.ndarray) -> np.ndarray:
     """Rotation matrices ``(n, 3, 3)`` → unit quaternions ``(n, 4)`` as OSC sends them:
-    (x, y, z, w), w ≥ 0."""
-    return quat.to_xyzw(quat.from_matrix(r))
+    (x, y, z, w), w ≥ 0.
+
+    Shepperd's method as :func:`puppet.anim.quat.from_matrix` takes it (the
+    row of the largest of 4w², 4x², 4y², 4z²), in a dozen numpy calls instead
+    of fifty: for ``vmc_tick_to_datagram_us_p99``, a 55-bone frame's largest
+    cost. ``tests/interop/test_fast_paths.py`` holds it to ``from_matrix``.
+    """
+    flat = np.asarray(r, dtype=float).reshape(-1, 9)
+    outer = flat @ _OUTER
+    outer += _OUTER_ONE
+    n = len(flat)
+    rows = np.arange(n)
+    k = np.argmax(outer[:, _DIAGONAL], axis=1)
+    q = outer.reshape(n, 4, 4)[rows, k]  # 4·q_k·q
+    q *= (0.5 / np.sqrt(np.maximum(outer[rows, 5 * k], 1e-300)))[:, None]
+    q *= np.where(q[:, 3:] < 0.0, -1.0, 1.0)
+    q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
+    return q
 
 
 def quat_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
@@ -69,3 +112,55 @@ def bundles(messages: Sequence[bytes], max_bytes: int) -> list[bytes]:
     if parts:
         out.append(_BUNDLE_HEAD + b"".join(parts))
     return out
+
+
+class FrameLayout:
+    """A frame of fixed-shape messages laid out once as its bundles; per frame only the
+    floats are written, all in one numpy assignment, into the datagrams' bytes.
+
+    The messages are ``(prefix, n)``: the fixed bytes and the number of float32
+    arguments that end them; they are split into bundles exactly as
+    :func:`bundles` splits them (OSC sizes are multiples of 4, so every float
+    sits on a 4-byte boundary of the buffer). For ``vmc_tick_to_datagram_us_p99``:
+    packing a 55-bone frame message by message (``Template.encode`` and
+    :func:`bundles`) costs several times this. ``tests/interop/test_fast_paths.py``
+    holds the two to the same bytes.
+    """
+
+    def __init__(self, messages: Sequence[tuple[bytes, int]], max_bytes: int) -> None:
+        self.offsets: list[int] = []  # each message's first byte in the buffer
+        self.bounds: list[tuple[int, int]] = []  # each datagram's [start, end)
+        start = end = 0
+        for prefix, n in messages:
+            size = len(prefix) + 4 * n
+            if end > start and end - start + 4 + size > max_bytes:
+                self.bounds.append((start, end))
+                start = end
+            if end == start:
+                end += len(_BUNDLE_HEAD)
+            self.offsets.append(end + 4)
+            end += 4 + size
+        if end > start:
+            self.bounds.append((start, end))
+        self.buffer = bytearray(end)
+        slots: list[int] = []
+        for (prefix, n), at in zip(messages, self.offsets):
+            self.buffer[at - 4 : at + len(prefix)] = struct.pack(">i", len(prefix) + 4 * n) + prefix
+            first = (at + len(prefix)) // 4
+            slots += range(first, first + n)
+        for a, _ in self.bounds:
+            self.buffer[a : a + len(_BUNDLE_HEAD)] = _BUNDLE_HEAD
+        self.slots = np.array(slots, dtype=np.intp)
+        self.floats = len(slots)
+        self._f32 = np.frombuffer(self.buffer, dtype=">f4")
+
+    def put(self, message: int, prefix: bytes) -> None:
+        """Replace message ``message``'s fixed bytes with others of the same length."""
+        at = self.offsets[message]
+        self.buffer[at : at + len(prefix)] = prefix
+
+    def datagrams(self, values: np.ndarray) -> list[bytes]:
+        """The bundles with ``values`` (every message's floats, in order) written in."""
+        self._f32[self.slots] = values
+        view = memoryview(self.buffer)
+        return [bytes(view[a:b]) for a, b in self.bounds]

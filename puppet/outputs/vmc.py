@@ -37,7 +37,7 @@ from puppet.humanoid import (
     resolve_bone_map,
     sent_parent,
 )
-from puppet.outputs.oscpack import Template, bundles, quats_from_matrices
+from puppet.outputs.oscpack import FrameLayout, Template, bundles, quats_from_matrices
 from puppet.outputs.schedule import DeadlineSender
 from puppet.rig.fk import ForwardKinematics
 from puppet.rig.pose import Pose
@@ -45,6 +45,7 @@ from puppet.sink import SinkContext, Tick
 from puppet.types import Health
 
 VMC_PORT = 39539  # performer → marionette
+_MIRROR_ROW = np.concatenate([MIRROR_POSITION, MIRROR_QUAT])  # a (p, q) row into Unity's frame
 
 
 def parse_endpoint(text: str, default_port: int = VMC_PORT) -> tuple[str, int]:
@@ -182,6 +183,13 @@ class VmcFrame:
         self._blend = [Template("/VMC/Ext/Blend/Val", [name], 1) for name, *_ in self.blends]
         self._apply = Template("/VMC/Ext/Blend/Apply", [], 0).prefix
         self._t0: float | None = None
+        layout = [(self._ok[1], 0), (self._time.prefix, 1), (self._root.prefix, n_root)]
+        layout += [(t.prefix, 7) for t in self._bone] + [(t.prefix, 1) for t in self._blend]
+        self.layout = FrameLayout(
+            layout + [(self._apply, 0)] * bool(self._blend), options.max_datagram
+        )
+        self._values = np.zeros(self.layout.floats)
+        self._ref_rt_j = self.ref_rt[self.joints].copy()
 
     def _blend_sources(
         self, sk: Any, bones: dict[str, str], target_names: Sequence[str]
@@ -210,7 +218,7 @@ class VmcFrame:
         """``(1 + bones, 7)``: the root's then each bone's (p, q) in Unity's frame."""
         wr, wp = self._world_r, self._world_p
         j = self.joints
-        np.matmul(world[j, :3, :3], self.ref_rt[j], out=wr[1:])
+        np.matmul(world[j, :3, :3], self._ref_rt_j, out=wr[1:])
         wp[1:] = world[j, :3, 3]
         if self.root_joint >= 0:
             r = self.root_joint
@@ -220,16 +228,16 @@ class VmcFrame:
         rotations = self._rotations  # the root's, then each bone's local one
         rotations[0] = wr[0]
         np.matmul(parent_rt, wr[1:], out=rotations[1:])
-        local_p = np.einsum("nij,nj->ni", parent_rt, wp[1:] - wp[self.parent_slot])
+        rows = np.empty((len(j) + 1, 7))
+        rows[0, :3] = wp[0]
+        local_p = rows[1:, :3]
+        np.matmul(parent_rt, (wp[1:] - wp[self.parent_slot])[:, :, None], out=local_p[:, :, None])
         if not self.options.send_positions:
             hips = local_p[self.hips_slot - 1].copy()
             local_p[:] = 0.0
             local_p[self.hips_slot - 1] = hips
-        rows = np.empty((len(j) + 1, 7))
-        rows[0, :3], rows[1:, :3] = wp[0], local_p
         rows[:, 3:] = quats_from_matrices(rotations)
-        rows[:, :3] *= MIRROR_POSITION
-        rows[:, 3:] *= MIRROR_QUAT
+        rows *= _MIRROR_ROW
         return rows
 
     def blend_values(self, tick: Tick) -> list[float]:
@@ -271,14 +279,40 @@ class VmcFrame:
         return out
 
     def datagrams(self, tick: Tick) -> list[bytes]:
+        """The frame's bundles: :meth:`messages` bundled, written through :attr:`layout`."""
+        if self._t0 is None:
+            self._t0 = tick.time
+        tracking = 0 if any(d.health in (Health.OFFLINE, Health.FAULT) for d in tick.devices) else 1
+        self.layout.put(0, self._ok[tracking])
+        values, rows = self._values, self.pose_rows(tick.world)
+        values[0] = tick.time - self._t0
+        n_root = self._root.n
+        values[1:8] = rows[0]
+        if self.options.root_scale is not None and self.options.root_offset is not None:
+            values[8:11], values[11:14] = self.options.root_scale, self.options.root_offset
+        bones_end = 1 + n_root + 7 * len(self.bones)
+        values[1 + n_root : bones_end] = rows[1:].ravel()
+        if self._blend:
+            values[bones_end:] = self.blend_values(tick)
+        return self.layout.datagrams(values)
+
+    def plain_datagrams(self, tick: Tick) -> list[bytes]:
+        """The same bytes message by message (what :meth:`datagrams` is held to)."""
         return bundles(self.messages(tick), self.options.max_datagram)
 
 
 class VmcOutput(DeadlineSender):
-    """The sink: at each deadline the next tick goes out to every destination."""
+    """The sink: at each deadline the next tick goes out to every destination.
+
+    Inline (:mod:`puppet.outputs.schedule`): the loop's thread encodes and
+    sends the frame (non-blocking sockets: a full buffer drops the frame,
+    never waits); resolving the destinations and the retries after a fault
+    run on the sender's thread.
+    """
 
     Options = VmcOptions
     check_config = staticmethod(check_against_rig)
+    inline = True
 
     def __init__(self, name: str, options: VmcOptions, clock: Clock) -> None:
         super().__init__(name, "vmc", options.rate_hz, clock)
@@ -298,8 +332,12 @@ class VmcOutput(DeadlineSender):
     def sending_detail(self) -> str:
         return "sending to " + ", ".join(self.options.destinations)
 
-    def _connect(self) -> bool:
+    def ready(self) -> bool:
+        return bool(self._targets)
+
+    def connect(self) -> bool:
         sockets: dict[int, socket.socket] = {}
+        targets: list[tuple[socket.socket, Any, str]] = []
         for text in self.options.destinations:
             host, port = parse_endpoint(text)
             try:  # resolved once: sendto with a host name would look it up every datagram
@@ -312,22 +350,23 @@ class VmcOutput(DeadlineSender):
                 self.fail(f"cannot resolve {text}: {getattr(exc, 'strerror', None) or exc}")
                 for sock in sockets.values():
                     sock.close()
-                self._targets = []
                 return False
-            self._targets.append((sockets[family], address, text))
+            targets.append((sockets[family], address, text))
+        self._targets = targets  # whole, at once: the loop's thread sends through it
         return True
 
     def _disconnect(self) -> None:
-        for sock in {id(s): s for s, _, _ in self._targets}.values():
+        targets, self._targets = self._targets, []
+        for sock in {id(s): s for s, _, _ in targets}.values():
             sock.close()
-        self._targets = []
 
     def send(self, tick: Tick) -> bool:
         assert self.frame is not None
-        if not self._targets and not self._connect():
+        targets = self._targets
+        if not targets:  # the thread connects again before the next frame
             return False
         dgrams = self.frame.datagrams(tick)
-        for sock, address, text in self._targets:
+        for sock, address, text in targets:
             try:
                 for d in dgrams:
                     sock.sendto(d, address)

@@ -1,0 +1,89 @@
+"""Each fast path of the live streams held to the plain path it replaces, byte for byte."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from vmc_helpers import demo_frame, pose
+
+from puppet.anim import quat
+from puppet.outputs.oscpack import FrameLayout, bundles, quats_from_matrices
+from puppet.types import DeviceStatus, Health
+
+_DOFS = ("pelvis.x", "pelvis.y", "chest.z", "neck.x", "head.y", "shoulder_l.z", "elbow_l",
+         "wrist_r.z", "hip_l.x", "knee_r", "jaw")  # fmt: skip
+
+
+def _rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    q = rng.normal(size=(n, 4))
+    return quat.to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+
+
+@settings(max_examples=60)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 64))
+def test_batched_quaternions_match_from_matrix(seed: int, n: int) -> None:
+    rng = np.random.default_rng(seed)
+    r = _rotations(rng, n)
+    # half turns and the identity: the branches where w is not the largest
+    r[: min(n, 4)] = [
+        np.eye(3),
+        np.diag([1.0, -1, -1]),
+        np.diag([-1.0, 1, -1]),
+        np.diag([-1.0, -1, 1]),
+    ][: min(n, 4)]
+    want = quat.to_xyzw(quat.from_matrix(r))
+    got = quats_from_matrices(r)
+    assert np.allclose(got, want, atol=1e-12)
+    assert np.all(got[:, 3] >= 0)
+
+
+@settings(max_examples=40)
+@given(
+    st.lists(st.tuples(st.integers(4, 40), st.integers(0, 16)), min_size=1, max_size=40),
+    st.integers(64, 2000),
+    st.integers(0, 2**32 - 1),
+)
+def test_a_frame_layout_writes_the_bytes_bundles_would(
+    shapes: list[tuple[int, int]], max_bytes: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    prefixes = [bytes(rng.integers(0, 256, 4 * words, dtype=np.uint8)) for words, _ in shapes]
+    messages = [(p, n) for p, (_, n) in zip(prefixes, shapes)]
+    layout = FrameLayout(messages, max_bytes)
+    values = rng.normal(size=layout.floats) * 10.0 ** rng.integers(-3, 4)
+    plain, k = [], 0
+    for p, n in messages:
+        plain.append(p + np.asarray(values[k : k + n], dtype=">f4").tobytes())
+        k += n
+    assert layout.datagrams(values) == bundles(plain, max_bytes)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.floats(-170, 170), min_size=len(_DOFS), max_size=len(_DOFS)),
+    st.sampled_from([256, 400, 1400, 65000]),
+    st.booleans(),
+    st.booleans(),
+    st.booleans(),
+    st.sampled_from(["0", "1"]),
+)
+def test_vmc_frames_are_the_plain_messages_bundled(
+    angles: list[float], max_datagram: int, positions: bool, mr: bool, offline: bool, vrm: str
+) -> None:
+    extra = {"root_scale": (1.0, 2.0, 0.5), "root_offset": (0.1, -0.2, 3.0)} if mr else {}
+    pipe, frame = demo_frame(
+        max_datagram=max_datagram,
+        send_positions=positions,
+        vrm=vrm,
+        root="pelvis" if mr else "",
+        **extra,
+    )
+    pose(pipe, dict(zip(_DOFS, angles)))
+    tick = pipe.tick
+    if offline:
+        status = DeviceStatus("pad", "hid", Health.OFFLINE, 0.0, "", 0, 0, 0, 0.0)
+        tick = dataclasses.replace(tick, devices=(status,), time=tick.time + 0.25)
+    assert frame.datagrams(tick) == frame.plain_datagrams(tick)
