@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import socket
 import subprocess
 import sys
@@ -343,48 +344,90 @@ def e2e(steps: int, loop_hz: float, out_hz: float) -> dict[str, float]:
 
 
 def vmc_in(frames: int) -> dict[str, float]:
+    """The driver's latency beside the machine's: the same frames, sent the same way,
+    to a plain Python reader (``select``, ``recv``, a timestamp) in the same run."""
     from puppet.config import load
     from puppet.drivers.vmc.driver import VmcDriver, VmcInOptions
     from puppet.outputs.vmc import VmcFrame, VmcOptions
 
     pipe = Pipeline(load())
     encoder = VmcFrame(pipe.skeleton, VmcOptions(blend_map={"seq": "sig/x"}))
-    driver = VmcDriver("vmc", VmcInOptions(listen="127.0.0.1:0"), MONOTONIC)
-    driver.open()
-    port = driver.listener.address[1]
-    sent: dict[int, float] = {}
-    got: dict[int, float] = {}
-    done = threading.Event()
-
-    def read() -> None:
-        while not done.is_set():
-            for s in driver.read(0.05):
-                if s.channel == "vmc/blend/seq":
-                    got.setdefault(round(s.value * frames), time.perf_counter())
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tick = pipe.step(time.perf_counter())
     encoder._channel_index["sig/x"] = 0
+    encoded = []  # before the clock starts: a performer encodes in its own process
     for k in range(1, frames):
         tick.channels = np.array([k / frames])
-        dgrams = encoder.datagrams(tick)
-        time.sleep(0.01)
-        sent[k] = time.perf_counter()
-        for d in dgrams:
-            tx.sendto(d, ("127.0.0.1", port))
-    time.sleep(0.2)
-    done.set()
-    reader.join()
+        encoded.append(encoder.datagrams(tick))
+
+    driver = VmcDriver("vmc", VmcInOptions(listen="127.0.0.1:0"), MONOTONIC)
+    driver.open()
+
+    def through_driver(got: list[float]) -> None:
+        for s in driver.read(0.05):
+            if s.channel == "vmc/blend/seq":
+                got.append(time.perf_counter())
+
+    lat = _vmc_in_run(encoded, driver.listener.address[1], through_driver)
     driver.close()
-    tx.close()
-    lat = [got[k] - sent[k] for k in sent if k in got]
+    floor_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    floor_sock.bind(("127.0.0.1", 0))
+    floor_sock.setblocking(False)
+    per_frame, counted = len(encoded[0]), [0]
+
+    def plain(got: list[float]) -> None:
+        if not select.select([floor_sock], [], [], 0.05)[0]:
+            return
+        while True:
+            try:
+                floor_sock.recv(65536)
+            except BlockingIOError:
+                return
+            counted[0] += 1
+            if counted[0] % per_frame == 0:
+                got.append(time.perf_counter())
+
+    floor = _vmc_in_run(encoded, floor_sock.getsockname()[1], plain)
+    floor_sock.close()
     return {
         "vmc_in_datagram_to_sample_us_p99": _us(lat, 99),
         "vmc_in_datagram_to_sample_us_p50": _us(lat, 50),
         "vmc_in_frames": len(lat),
+        "vmc_in_floor_us_p99": _us(floor, 99),
+        "vmc_in_floor_us_p50": _us(floor, 50),
     }
+
+
+def _vmc_in_run(encoded: list[list[bytes]], port: int, read: Any) -> list[float]:
+    """Send each frame 10 ms apart; ``read(got)`` appends the time a frame was complete."""
+    got: list[float] = []
+    done = threading.Event()
+
+    def reader() -> None:
+        while not done.is_set():
+            read(got)
+
+    thread = threading.Thread(target=reader, daemon=True)
+    thread.start()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent = []
+    for dgrams in encoded:
+        time.sleep(0.01)
+        sent.append(time.perf_counter())
+        for d in dgrams:
+            tx.sendto(d, ("127.0.0.1", port))
+    time.sleep(0.2)
+    done.set()
+    thread.join()
+    tx.close()
+    # each frame's completion is the first one after it was sent (and before the next)
+    out, at = [], 0
+    for k, t0 in enumerate(sent):
+        t1 = sent[k + 1] if k + 1 < len(sent) else float("inf")
+        while at < len(got) and got[at] < t0:
+            at += 1
+        if at < len(got) and got[at] < t1:
+            out.append(got[at] - t0)
+    return out
 
 
 _OSC_SENDER = r"""

@@ -75,9 +75,12 @@ class UdpOscDriver(DriverBase):
         self._specs[channel] = ChannelSpec(channel, stale_after_s=stale_after_s)
         return True
 
+    decode = staticmethod(decode)  # datagram → messages (the VMC driver reads its frames faster)
+
     def _messages(self, timeout: float) -> list[tuple[Message, float]]:
         """Decoded messages with their datagram's arrival time; malformed ones counted."""
         out: list[tuple[Message, float]] = []
+        decode = self.decode
         for data, arrived in self.listener.poll(timeout):
             try:
                 out += [(m, arrived) for m in decode(data)]

@@ -57,7 +57,7 @@ def decode(dgram: bytes) -> list[Message]:
 
 def _element(data: bytes, timetag: float | None, depth: int, out: list[Message]) -> None:
     if data.startswith(b"/"):
-        _message(data, timetag, out)
+        message_into(data, timetag, out)
     elif data.startswith(_BUNDLE):
         if depth >= MAX_DEPTH:
             raise OscDecodeError(f"bundles nested deeper than {MAX_DEPTH}")
@@ -79,7 +79,9 @@ def _bundle(data: bytes, depth: int, out: list[Message]) -> None:
         index += size
 
 
-def _message(data: bytes, timetag: float | None, out: list[Message]) -> None:
+def message_into(data: bytes, timetag: float | None, out: list[Message]) -> None:
+    """Decode one message (not a bundle) onto ``out``; raises as :func:`decode` does
+    before wrapping (python-osc's and struct's errors)."""
     fast = _fixed_layout(data)
     if fast is not None:
         out.append(Message(fast[0], fast[1], timetag))
@@ -94,8 +96,11 @@ def _message(data: bytes, timetag: float | None, out: list[Message]) -> None:
     out.append(Message(m.address, tuple(m.params), timetag))
 
 
-_UNPACK = {"i": struct.Struct(">i").unpack_from, "f": struct.Struct(">f").unpack_from}
 _FLAGS = {"T": True, "F": False, "N": None}
+_RUN = frozenset("if")
+_NO_PLAN = ()  # cached: a type tag string the fast layout leaves to python-osc
+_PLANS: dict[str, tuple[tuple[int, Any], ...] | None] = {}
+_MAX_PLANS = 1024  # a flood of odd type tags must not grow the cache without end
 
 
 def _string(data: bytes, at: int) -> tuple[str, int] | None:
@@ -106,36 +111,67 @@ def _string(data: bytes, at: int) -> tuple[str, int] | None:
     return (data[at:end].decode("utf-8"), after) if after <= len(data) else None
 
 
+def _make_plan(tags: str) -> tuple[tuple[int, Any], ...] | None:
+    """The steps that decode a type tag string: (0, Struct) a run of ints and floats,
+    (1, None) a string, (2, value) a flag; None: a tag the fast layout leaves alone."""
+    steps: list[tuple[int, Any]] = []
+    run = ""
+    for tag in tags[1:]:
+        if tag in _RUN:
+            run += tag
+            continue
+        if run:
+            steps.append((0, struct.Struct(">" + run)))
+            run = ""
+        if tag == "s":
+            steps.append((1, None))
+        elif tag in _FLAGS:
+            steps.append((2, _FLAGS[tag]))
+        else:
+            return None
+    if run:
+        steps.append((0, struct.Struct(">" + run)))
+    return tuple(steps)
+
+
 def _fixed_layout(data: bytes) -> tuple[str, tuple[Any, ...]] | None:
     """Messages of ints, floats, strings and flags (every VMC message, most control traffic)
-    decoded with ``bytes.find`` and ``struct`` instead of python-osc's byte-by-byte string
-    scan, several times faster; anything else (or anything odd) → None: python-osc decides.
-    The fuzz tests hold both to the same result."""
+    decoded with ``bytes.find`` and one ``struct`` call per run of numbers (the plan of a
+    type tag string is made once) instead of python-osc's byte-by-byte string scan, several
+    times faster (``vmc_in_datagram_to_sample_us_p99``, ``osc_in_messages_per_s``); anything
+    else (or anything odd) → None: python-osc decides. The fuzz tests hold both to the same
+    result."""
     address = _string(data, 0)
     if address is None:
         return None
     name, at = address
-    if at == len(data):
+    size = len(data)
+    if at == size:
         return name, ()
     tags = _string(data, at)
     if tags is None or not tags[0].startswith(","):
         return None
+    plan = _PLANS.get(tags[0], _NO_PLAN)
+    if plan is _NO_PLAN:
+        plan = _make_plan(tags[0])
+        if len(_PLANS) < _MAX_PLANS:
+            _PLANS[tags[0]] = plan
+    if plan is None:
+        return None
     args: list[Any] = []
     at = tags[1]
-    for tag in tags[0][1:]:
-        if tag in _UNPACK:
-            if at + 4 > len(data):
+    for kind, step in plan:
+        if kind == 0:
+            if at + step.size > size:
                 return None
-            args.append(_UNPACK[tag](data, at)[0])
-            at += 4
-        elif tag == "s":
+            args += step.unpack_from(data, at)
+            at += step.size
+        elif kind == 1:
             got = _string(data, at)
             if got is None:
                 return None
             args.append(got[0])
             at = got[1]
-        elif tag in _FLAGS:
-            args.append(_FLAGS[tag])
         else:
-            return None
+            args.append(step)
     return name, tuple(args)

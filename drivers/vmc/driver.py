@@ -25,19 +25,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
-
-from puppet.anim.quat import to_euler
 from puppet.clock import Clock
 from puppet.config.schema import Where, opt
 from puppet.drivers.osc.driver import UdpOscDriver
 from puppet.drivers.osc.listener import check_listen
 from puppet.drivers.osc.wire import Message
-from puppet.humanoid import HUMAN_BONES, MIRROR_POSITION, MIRROR_QUAT
+from puppet.drivers.vmc.scan import scan
+from puppet.humanoid import HUMAN_BONES
+from puppet.maths.rot import euler_from_mat
 from puppet.types import ChannelSpec, Sample
 
 _BONES = frozenset(HUMAN_BONES)
-_ZERO = np.zeros(3)
+_ZERO = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -60,23 +59,26 @@ class VmcInOptions:
             raise where.key("order").error("a permutation of 'xyz'", self.order)
 
 
-_NUMBERS = (float, int)
+_NUMBERS = frozenset((float, int))  # bool is not int here: type() tells them apart
 
 
 def _floats(args: tuple[Any, ...], start: int, n: int) -> list[float] | None:
     """``n`` finite numbers from ``args[start:]``, or None."""
-    values = list(args[start : start + n])
-    if len(values) < n or not all(type(a) in _NUMBERS for a in values):  # bool is not int here
+    values = args[start : start + n]
+    if len(values) < n or not _NUMBERS.issuperset(map(type, values)):
         return None
-    return [float(a) for a in values] if all(map(math.isfinite, values)) else None
+    return list(map(float, values)) if all(map(math.isfinite, values)) else None
 
 
 class VmcDriver(UdpOscDriver):
     Options = VmcInOptions
+    decode = staticmethod(scan)
 
     def __init__(self, name: str, options: VmcInOptions, clock: Clock) -> None:
         super().__init__(name, options, clock)
-        self._euler: dict[str, np.ndarray] = {}  # last angles per bone: continuous unwrapping
+        self._euler: dict[
+            str, tuple[float, ...]
+        ] = {}  # last angles per bone: continuous unwrapping
         self._pending: dict[str, float] = {}  # Blend/Val until Blend/Apply
         rot = options.rotation
         self._fields = ["r" + a for a in options.order] if rot != "quat" else []
@@ -128,42 +130,48 @@ class VmcDriver(UdpOscDriver):
         return samples
 
     def _pose_samples(self, poses: dict[str, tuple[list[float], float]]) -> list[Sample]:
-        if not poses:
-            return []
-        names = list(poses)
-        rows = np.array([poses[b][0] for b in names])
-        p = rows[:, :3] * MIRROR_POSITION
-        q = rows[:, 3:] * MIRROR_QUAT  # (x, y, z, w) in the rig's frame
-        norm = np.linalg.norm(q, axis=1)
-        ok = norm > 1e-6
-        if not ok.all():
-            self.counters.bad("ignored", "a zero quaternion")
-        q[ok] /= norm[ok, None]
-        q[~ok] = (0.0, 0.0, 0.0, 1.0)  # ignored below; keeps the angles finite
-        columns = []
-        if self.options.rotation != "quat":
-            near = np.array([self._euler.get(b, _ZERO) for b in names])
-            wxyz = np.concatenate([q[:, 3:], q[:, :3]], axis=1)
-            euler = to_euler(wxyz, self.options.order, near=near)
-            self._euler.update(zip(names, euler))
-            columns.append(euler)
-        if self.options.rotation != "euler":
-            columns.append(q)
-        if self.options.positions:
-            columns.append(p)
-        values = np.concatenate(columns, axis=1).tolist()
+        # Plain floats, one bone at a time: a frame is a few dozen bones, where numpy's
+        # per-call cost (worse on a cold cache, between frames) outweighs the arithmetic
+        # (``vmc_in_datagram_to_sample_us_p99``).
         out: list[Sample] = []
-        for i, bone in enumerate(names):
-            if not ok[i]:
+        euler, quat, positions = (
+            self.options.rotation != "quat",
+            self.options.rotation != "euler",
+            self.options.positions,
+        )
+        order, stale = self.options.order, self.options.stale_after_s
+        zero = False
+        for bone, (v, arrived) in poses.items():
+            px, py, pz, x, y, z, w = v
+            px, y, z = -px, -y, -z  # Unity's frame → the rig's: X mirrored
+            norm = math.sqrt(x * x + y * y + z * z + w * w)
+            if not norm > 1e-6:
+                zero = True
                 continue
+            x, y, z, w = x / norm, y / norm, z / norm, w / norm
+            values: list[float] = []
+            if euler:
+                r = (
+                    1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                    2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                    2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+                )  # fmt: skip
+                angles = euler_from_mat(r, order, self._euler.get(bone, _ZERO))
+                self._euler[bone] = angles
+                values += angles
+            if quat:
+                values += (x, y, z, w)
+            if positions:
+                values += (px, py, pz)
             ids = self._ids.get(bone)
             if ids is None:
                 ids = [f"{self.name}/{bone}.{f}" for f in self._fields]
-                if not all(self._declare(c, self.options.stale_after_s) for c in ids):
+                if not all(self._declare(c, stale) for c in ids):
                     continue
                 self._ids[bone] = ids
-            arrived = poses[bone][1]
-            out += [Sample(c, v, None, arrived) for c, v in zip(ids, values[i])]
+            out += [Sample(c, value, None, arrived) for c, value in zip(ids, values)]
+        if zero:
+            self.counters.bad("ignored", "a zero quaternion")
         return out
 
     def channels(self) -> Sequence[ChannelSpec]:

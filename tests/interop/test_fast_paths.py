@@ -87,3 +87,56 @@ def test_vmc_frames_are_the_plain_messages_bundled(
         status = DeviceStatus("pad", "hid", Health.OFFLINE, 0.0, "", 0, 0, 0, 0.0)
         tick = dataclasses.replace(tick, devices=(status,), time=tick.time + 0.25)
     assert frame.datagrams(tick) == frame.plain_datagrams(tick)
+
+
+def _frame_bytes(angles: list[float]) -> list[bytes]:
+    pipe, frame = demo_frame(blend_map={"Blink": "jaw", "A": "jaw"}, max_datagram=600)
+    pose(pipe, dict(zip(_DOFS, angles)))
+    return frame.datagrams(pipe.tick)
+
+
+def _decoded(data: bytes) -> str:
+    from puppet.drivers.osc.wire import OscDecodeError, decode
+
+    try:
+        return repr(decode(data))  # repr: a NaN read from damaged bytes equals itself
+    except OscDecodeError as exc:
+        return f"error: {exc}"
+
+
+def _scanned(data: bytes) -> str:
+    from puppet.drivers.osc.wire import OscDecodeError
+    from puppet.drivers.vmc.scan import scan
+
+    try:
+        return repr(scan(data))
+    except OscDecodeError as exc:
+        return f"error: {exc}"
+
+
+@st.composite
+def _vmc_traffic(draw: st.DrawFn) -> bytes:
+    angles = draw(st.lists(st.floats(-90, 90), min_size=len(_DOFS), max_size=len(_DOFS)))
+    dgrams = _frame_bytes(angles)
+    data = bytearray(dgrams[draw(st.integers(0, len(dgrams) - 1))])
+    for _ in range(draw(st.integers(0, 3))):  # damage: a byte, a cut, an insertion
+        op, at = draw(st.integers(0, 2)), draw(st.integers(0, len(data)))
+        if op == 0 and at < len(data):
+            data[at] = draw(st.integers(0, 255))
+        elif op == 1:
+            del data[at:]
+        else:
+            data[at:at] = draw(st.binary(min_size=1, max_size=8))
+    return bytes(data)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_vmc_traffic())
+def test_the_vmc_scan_reads_what_decode_reads(data: bytes) -> None:
+    assert _scanned(data) == _decoded(data)
+
+
+@settings(max_examples=200)
+@given(st.binary(max_size=120).map(lambda b: b"#bundle\x00" + b"\x00" * 7 + b"\x01" + b))
+def test_the_vmc_scan_agrees_on_any_immediate_bundle(data: bytes) -> None:
+    assert _scanned(data) == _decoded(data)
