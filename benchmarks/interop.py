@@ -442,21 +442,33 @@ n = 0
 while t < end:
     s.sendto(data, ("127.0.0.1", port)); n += 1
     t += period
-    while time.perf_counter() < t:
-        pass
+    ahead = t - time.perf_counter()
+    if ahead > 0:  # sleeps, as a sender on another machine costs this one nothing
+        time.sleep(ahead)
 print(n)
 """
 
 
-def _lateness_p99(seconds: float) -> float:
-    loop = FixedRateLoop(lambda now: None, 1000.0)
+def _lateness_p99(seconds: float, realtime: bool = False) -> float:
+    """A 1 kHz loop's lateness p99 (µs); ``realtime``: at SCHED_FIFO, so the machine's
+    other processes do not delay its wake-ups and what is left is this process's
+    threads (the GIL); -1 where that priority is not granted."""
+    loop = FixedRateLoop(lambda now: None, 1000.0, realtime_priority=10 if realtime else None)
     loop.start()
     time.sleep(seconds)
     loop.stop()
+    if realtime and not loop.realtime:
+        return -1.0
     return round(loop.stats.lateness.percentile(99) * 1e6, 1)
 
 
+def _both_lateness(seconds: float) -> tuple[float, float]:
+    return _lateness_p99(seconds / 2), _lateness_p99(seconds / 2, realtime=True)
+
+
 def osc_in(seconds: float) -> dict[str, float]:
+    """Lateness with the traffic read by the driver, beside no traffic (the baseline) and
+    the same traffic sent to a socket nobody reads (the machine's part: the sender)."""
     from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
     from pythonosc.osc_message_builder import OscMessageBuilder
 
@@ -469,10 +481,26 @@ def osc_in(seconds: float) -> dict[str, float]:
         m.add_arg(0.5)
         bundle.add_content(m.build())
     data = bundle.build().dgram
-    baseline = _lateness_p99(seconds)
+    target = 25_000 / per  # datagrams per second
+
+    def flood(port: int) -> subprocess.Popen[str]:
+        return subprocess.Popen(
+            [sys.executable, "-c", _OSC_SENDER, str(port), str(target), str(seconds), data.hex()],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    baseline, rt_baseline = _both_lateness(seconds)
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sender = flood(sink.getsockname()[1])
+    time.sleep(0.2)
+    sender_only = _lateness_p99(seconds - 0.4)
+    sender.communicate()
+    sink.close()
+
     driver = OscDriver("osc", OscInOptions(listen="127.0.0.1:0"), MONOTONIC)
     driver.open()
-    port = driver.listener.address[1]
     count = 0
     done = threading.Event()
     first = last = 0.0
@@ -488,14 +516,9 @@ def osc_in(seconds: float) -> dict[str, float]:
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    target = 25_000 / per  # datagrams per second
-    sender = subprocess.Popen(
-        [sys.executable, "-c", _OSC_SENDER, str(port), str(target), str(seconds), data.hex()],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    sender = flood(driver.listener.address[1])
     time.sleep(0.2)
-    loaded = _lateness_p99(seconds - 0.4)
+    loaded, rt_loaded = _both_lateness(seconds - 0.4)
     sent = int(sender.communicate()[0]) * per
     time.sleep(0.2)
     done.set()
@@ -506,6 +529,9 @@ def osc_in(seconds: float) -> dict[str, float]:
         "osc_in_messages_received_share": round(count / sent, 3) if sent else 0.0,
         "osc_in_loop_lateness_us_p99": loaded,
         "osc_in_baseline_lateness_us_p99": baseline,
+        "osc_in_sender_only_lateness_us_p99": sender_only,
+        "osc_in_rt_loop_lateness_us_p99": rt_loaded,
+        "osc_in_rt_baseline_lateness_us_p99": rt_baseline,
     }
 
 

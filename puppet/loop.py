@@ -15,6 +15,7 @@ CAP_SYS_NICE or an ``rtprio`` limit) it stays an ordinary thread.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import threading
 import time
@@ -23,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from puppet.threads import name_this_thread
+from puppet.threads import LOOP, announce_loop, name_this_thread
 
 log = logging.getLogger(__name__)
 
@@ -146,6 +147,7 @@ class FixedRateLoop:
             )
             return
         self.realtime = True
+        LOOP.priority = priority  # readers and senders follow it (threads.follow_loop)
 
     def _run(self) -> None:
         name_this_thread()
@@ -175,6 +177,11 @@ class FixedRateLoop:
                     stats.overruns += 1
                     missed = int((end - deadline) / period) + 1
                     deadline += missed * period
+                announce_loop(deadline - spin, spin + end - start)  # see threads.courtesy
         except BaseException as exc:  # surfaced by the daemon as a runtime failure
             self.error = exc
             raise
+        finally:
+            announce_loop(-math.inf, 0.0)
+            if self.realtime:
+                LOOP.priority = 0

@@ -21,9 +21,11 @@ from puppet.config.schema import Where, opt
 from puppet.driver import DriverBase, NoiseWatch
 from puppet.drivers.osc.listener import UdpListener, check_listen
 from puppet.drivers.osc.wire import Message, OscDecodeError, decode
+from puppet.threads import follow_loop
 from puppet.types import ChannelSpec, Health, Sample
 
 BAD_HOLD_S = 2.0  # bad traffic shows in the device's health this long
+BATCH_S = 150e-6  # decoding per read at most, so a flood's work comes in short turns
 
 
 @dataclass(frozen=True)
@@ -78,10 +80,22 @@ class UdpOscDriver(DriverBase):
     decode = staticmethod(decode)  # datagram → messages (the VMC driver reads its frames faster)
 
     def _messages(self, timeout: float) -> list[tuple[Message, float]]:
-        """Decoded messages with their datagram's arrival time; malformed ones counted."""
+        """Decoded messages with their datagram's arrival time; malformed ones counted.
+
+        At most ``BATCH_S`` of decoding per read: under a flood the rest waits
+        in the listener's queue for the next read, which first gives the loop
+        its turn (:func:`puppet.threads.courtesy`).
+        """
+        follow_loop()  # not preempted for others while it holds the GIL a real-time loop needs
         out: list[tuple[Message, float]] = []
-        decode = self.decode
-        for data, arrived in self.listener.poll(timeout):
+        decode, clock = self.decode, time.perf_counter
+        datagrams = self.listener.poll(timeout, BATCH_S)
+        start = clock()
+        for k, (data, arrived) in enumerate(datagrams):
+            if k and clock() > start + BATCH_S:
+                self.listener.unread(datagrams[k:])
+                time.sleep(clock() - start)  # a backlog: at most half of a CPU, in short turns
+                break
             try:
                 out += [(m, arrived) for m in decode(data)]
             except OscDecodeError as exc:

@@ -3,8 +3,11 @@
 Bound to 127.0.0.1 unless told otherwise; listening on another address needs
 an ``allow`` list of networks (loopback is always allowed). Each poll drains
 the socket into a bounded queue that drops the *oldest* datagram when full:
-under a flood the newest state wins and the reader's work per poll stays
-bounded, so the loop's timing does not follow the sender's.
+under a flood the newest state wins. The reader's work per poll is bounded
+in time (``DRAIN_S`` of receiving; the driver decodes what it has time for
+and puts the rest back), and it starts no work where the loop is about to
+wake (:func:`puppet.threads.courtesy`): the loop's timing does not follow
+the sender's (``osc_in_loop_lateness_us_p99`` in ``puppet bench interop``).
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from puppet.config.schema import Where
+from puppet.threads import courtesy
 
 Network = ipaddress.IPv4Network | ipaddress.IPv6Network
 DRAIN = 4096  # datagrams read per poll at most (receiving is cheap; decoding is not)
+DRAIN_S = 100e-6  # and at most this long: each recv lets the loop take the GIL, only just
 RCVBUF = 1 << 20  # room for bursts (the kernel caps it at net.core.rmem_max)
 
 
@@ -139,17 +144,37 @@ class UdpListener:
                 self._allowed[host] = ok
         return ok
 
-    def poll(self, timeout: float) -> list[tuple[bytes, float]]:
-        """Datagrams received (oldest first) with their arrival time; waits up to ``timeout``."""
+    @property
+    def pending(self) -> int:
+        """Datagrams received and not yet handed out (a backlog: the next poll waits for none)."""
+        return len(self._queue)
+
+    def unread(self, datagrams: Sequence[tuple[bytes, float]]) -> None:
+        """Put datagrams handed out but not used back in front, oldest first (the queue's
+        limit still holds: the oldest go first)."""
+        queue = self._queue
+        room = (queue.maxlen or len(datagrams)) - len(queue)
+        keep = list(datagrams)[-room:] if room > 0 else []
+        self.counters.dropped += len(datagrams) - len(keep)
+        queue.extendleft(reversed(keep))
+
+    def poll(self, timeout: float, need_s: float = DRAIN_S) -> list[tuple[bytes, float]]:
+        """Datagrams received (oldest first) with their arrival time; waits up to ``timeout``
+        for the first (not at all with a backlog). ``need_s``: the caller's work to come,
+        kept out of the loop's way with the receiving."""
         sock = self._sock
         assert sock is not None
-        if not select.select([sock], [], [], timeout)[0]:
-            return []
         queue, c = self._queue, self.counters
+        if not queue and not select.select([sock], [], [], timeout)[0]:
+            return []
+        courtesy(DRAIN_S + need_s)
         limit = max(4 * (queue.maxlen or 1), DRAIN)  # a sustained flood still ends a poll
-        recv = sock.recvfrom
+        recv, clock = sock.recvfrom, time.perf_counter
         size = self.max_datagram + 1
-        for _ in range(limit):
+        until = clock() + DRAIN_S
+        for n in range(limit):
+            if n & 15 == 15 and clock() > until:
+                break
             try:
                 data, source = recv(size)
             except BlockingIOError:

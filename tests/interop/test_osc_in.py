@@ -113,8 +113,8 @@ def test_a_flood_of_new_addresses_stops_at_the_channel_limit() -> None:
     try:
         s.send(*(message(f"/n/{i}", 1.0).build().dgram for i in range(50)))
         got = s.read(want=10)
-        time.sleep(0.1)
-        s.driver.read(0.1)
+        while s.driver.read(0.1) or s.driver.listener.pending:  # the rest, in short turns
+            pass
     finally:
         s.close()
     assert len(got) == 10 and len(s.driver.channels()) == 10

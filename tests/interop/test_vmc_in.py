@@ -157,9 +157,18 @@ def test_a_flood_drops_the_oldest_and_keeps_the_newest() -> None:
         for i in range(100):  # a burst the socket holds, more than the queue
             link.send(osc("/VMC/Ext/Blend/Val", "A", float(i)), osc("/VMC/Ext/Blend/Apply"))
         time.sleep(0.1)
-        got = {s.channel: s.value for s in link.driver.read(0.5)}
+        got: dict[str, float] = {}
+        reads = 0
+        while True:  # each read takes a short turn of the backlog
+            samples = link.driver.read(0.05)
+            reads += 1
+            if not samples and not link.driver.listener.pending:
+                break
+            got.update((s.channel, s.value) for s in samples)
         assert got["vmc/blend/A"] == 99.0  # the newest wins
-        assert link.driver.counters.dropped == 200 - 16  # the oldest went
+        assert link.driver.counters.received == 200
+        assert link.driver.counters.dropped >= 200 - 16 * reads  # the oldest went
+        assert link.driver.counters.dropped > 0
         assert "dropped (flood)" in (link.driver.health() or (None, ""))[1]
     finally:
         link.close()
