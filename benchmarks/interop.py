@@ -31,7 +31,6 @@ Keys (``puppet bench interop --json``):
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import select
 import socket
@@ -569,17 +568,16 @@ def midi_in(messages: int) -> dict[str, float]:
 # -- Foxglove --------------------------------------------------------------------------
 
 
-def _foxglove_client(port: int, done: threading.Event) -> None:
-    from websockets.exceptions import ConnectionClosed
-    from websockets.sync.client import connect
-    from websockets.typing import Subprotocol
-
-    with (
-        contextlib.suppress(ConnectionClosed),
-        connect(f"ws://127.0.0.1:{port}", subprotocols=[Subprotocol("foxglove.sdk.v1")]) as ws,
-    ):
-        subscribed: set[int] = set()
-        while not done.is_set():
+_FOXGLOVE_CLIENT = r"""
+import json, sys, time
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+# a viewer in its own process (as Foxglove is): subscribes to every channel, takes what comes
+port, seconds = int(sys.argv[1]), float(sys.argv[2])
+end, got = time.monotonic() + seconds, 0
+try:
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+        while time.monotonic() < end:
             try:
                 frame = ws.recv(timeout=0.1)
             except TimeoutError:
@@ -588,40 +586,59 @@ def _foxglove_client(port: int, done: threading.Event) -> None:
                 msg = json.loads(frame)
                 if msg.get("op") == "advertise":
                     subs = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]]
-                    subscribed.update(c["id"] for c in msg["channels"])
                     ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            else:
+                got += 1
+except ConnectionClosed:
+    pass
+print(got)
+"""
 
 
 def foxglove(seconds: float) -> dict[str, float]:
     from puppet.outputs.foxglove import FoxgloveOptions, FoxgloveOutput
 
-    def run(with_output: bool) -> tuple[float, float]:
+    def run(with_output: bool, realtime: bool) -> tuple[float, float, int]:
         pipe = Pipeline(from_dict(humanoid_config(), Path("humanoid.toml")))
         step = _moving(pipe)
-        out = None
-        done = threading.Event()
+        out = client = None
         if with_output:
             out = FoxgloveOutput("bench", FoxgloveOptions(port=0), MONOTONIC)
             out.start(_ctx(pipe))
-            threading.Thread(target=_foxglove_client, args=(out.port, done), daemon=True).start()
+            client = subprocess.Popen(
+                [sys.executable, "-c", _FOXGLOVE_CLIENT, str(out.port), str(seconds + 1.0)],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            time.sleep(0.5)  # connected and subscribed
         consume = out.consume if out is not None else (lambda tick: None)
-        loop = FixedRateLoop(lambda now: consume(step(now)), 250.0)
+        loop = FixedRateLoop(
+            lambda now: consume(step(now)), 250.0, realtime_priority=10 if realtime else None
+        )
         loop.start()
         time.sleep(seconds)
         loop.stop()
-        done.set()
         cpu = out.cpu_s if out is not None else 0.0
-        if out is not None:
+        got = 0
+        if out is not None and client is not None:
             out.close()
-        return loop.stats.lateness.percentile(99) * 1e6, cpu / seconds
+            got = int(client.communicate()[0] or 0)
+        if realtime and not loop.realtime:
+            return -1.0, 0.0, got
+        return loop.stats.lateness.percentile(99) * 1e6, cpu / seconds, got
 
-    without, _ = run(False)
-    with_it, share = run(True)
+    without, _, _ = run(False, False)
+    with_it, share, got = run(True, False)
+    rt_without, _, _ = run(False, True)
+    rt_with, _, _ = run(True, True)
     return {
         "foxglove_cpu_share": round(share, 4),
         "foxglove_loop_lateness_us_p99": round(with_it, 1),
         "foxglove_baseline_lateness_us_p99": round(without, 1),
         "foxglove_lateness_ratio": round(with_it / without, 2) if without else 0.0,
+        "foxglove_rt_loop_lateness_us_p99": round(rt_with, 1),
+        "foxglove_rt_baseline_lateness_us_p99": round(rt_without, 1),
+        "foxglove_messages_received": got,
     }
 
 

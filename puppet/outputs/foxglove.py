@@ -27,6 +27,7 @@ import numpy as np
 from puppet.clock import Clock
 from puppet.config.schema import opt
 from puppet.frames import RIG, transforms
+from puppet.outputs.oscpack import quats_from_matrices
 from puppet.outputs.schedule import DeadlineSender
 from puppet.rig.local import local_poses
 from puppet.sink import SinkContext, Tick
@@ -108,7 +109,7 @@ class FoxgloveOutput(DeadlineSender):
         sk = self._ctx.skeleton
         stamp_ns = round(tick.time * 1e9) + self._wall_offset_ns
         stamp = Timestamp(sec=stamp_ns // 1_000_000_000, nsec=stamp_ns % 1_000_000_000)
-        local = local_poses(tick.world, sk.parents)
+        local = local_poses(tick.world, sk.parents, quats_from_matrices)
         self._tf.log(
             FrameTransforms(
                 transforms=[

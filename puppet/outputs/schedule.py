@@ -9,7 +9,9 @@ ahead instead of sending a burst.
 Two ways to send an armed frame:
 
 * on the thread (the default): ``consume`` hands over one snapshot and the
-  thread encodes and sends it, so the loop pays only the copy;
+  thread encodes and sends it, so the loop pays only the copy; the thread
+  starts no send that would still hold the GIL when the loop wakes
+  (:func:`puppet.threads.courtesy`, ``foxglove_lateness_ratio``);
 * ``inline = True``: ``consume`` encodes and sends it on the loop's thread
   (non-blocking sends only; connecting and retries stay on the thread). For
   a small frame this is the shorter way out: no thread wake-up and no cold
@@ -26,7 +28,7 @@ from collections import deque
 from puppet.clock import Clock
 from puppet.health import HealthState, OutputStatus
 from puppet.sink import Tick
-from puppet.threads import name_this_thread
+from puppet.threads import courtesy, follow_loop, name_this_thread
 from puppet.types import Health
 
 
@@ -50,6 +52,7 @@ class DeadlineSender:
         self.send_times: deque[float] = deque(maxlen=4096)
         self.cpu_s = 0.0  # the sending's CPU time so far (the thread's, and the loop's inline)
         self._inline_cpu_s = 0.0
+        self._send_s = 0.0  # how long a send holds the GIL, about (the recent longest)
         self._cv = threading.Condition()
         self._armed = False
         self._handed: tuple[Tick, float] | None = None
@@ -150,12 +153,17 @@ class DeadlineSender:
             deadline += period
             if self.state.health is Health.FAULT and not self.state.retry_due():
                 continue
+            follow_loop()  # not preempted for others while it holds the GIL a real-time loop needs
             if self.inline:
                 self._arm_inline()
             else:
                 handed = self._next_tick(period)
                 if handed is not None:
+                    courtesy(self._send_s)  # the send as one chunk between the loop's ticks
+                    began = time.perf_counter()
                     self._sent(self._send_guarded(handed[0]), handed[1])
+                    took = time.perf_counter() - began
+                    self._send_s = max(took, 0.9 * self._send_s)  # a slow one counts a while
             now = time.perf_counter()
             self.cpu_s = time.thread_time() - cpu0 + self._inline_cpu_s
             if now - deadline > period:  # fell behind (a stall): skip ahead, no burst
