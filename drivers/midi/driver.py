@@ -21,7 +21,9 @@ vanishes takes the device offline and it reopens when the port is back.
 from __future__ import annotations
 
 import contextlib
+import os
 import queue
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -89,8 +91,10 @@ class MidiDriver(DriverBase):
         backend_name, wanted = self.options.backend, str(where)
         if isinstance(where, dict):  # a mock: its backend and port name
             backend_name, wanted = where["backend"], where["port"]
-        self._backend = mido.Backend(backend_name or None, load=True)
-        names = self._backend.get_input_names()
+        self._backend = backend = mido.Backend(
+            backend_name or None
+        )  # None: $MIDO_BACKEND or rtmidi
+        names = _input_names(backend)
         match = [n for n in names if wanted.lower() in n.lower()]
         if not match:
             raise DeviceNotFound(
@@ -189,3 +193,26 @@ class MidiDriver(DriverBase):
             self._emit(ch, f"cc/{cc - 32}", (msb << 7 | value) / 16383, at, out)
         else:
             self._emit(ch, f"cc/{cc}", value / 127, at, out)
+
+
+ALSA_SEQUENCER = "/dev/snd/seq"
+
+
+def _input_names(backend: Any) -> list[str]:
+    """The backend's input ports; a missing library or MIDI system is one clear line
+    (:class:`DeviceNotFound`: offline, and tried again as for an unplugged device)."""
+    rtmidi = backend.name.startswith("mido.backends.rtmidi")
+    if rtmidi and sys.platform.startswith("linux") and backend.api in (None, "LINUX_ALSA"):
+        if not os.path.exists(ALSA_SEQUENCER):  # rtmidi would print ALSA's own error each retry
+            raise DeviceNotFound(
+                f"no MIDI system: {ALSA_SEQUENCER} is absent (no ALSA sequencer) for {backend.name}"
+            )
+    try:
+        backend.load()
+    except ImportError as exc:
+        hint = " (pip install python-rtmidi)" if rtmidi else ""
+        raise DeviceNotFound(f"MIDI backend {backend.name} cannot load: {exc}{hint}") from None
+    try:
+        return list(backend.get_input_names())
+    except Exception as exc:  # rtmidi's SystemError and the like: the system has no MIDI
+        raise DeviceNotFound(f"no MIDI system for {backend.name}: {exc}") from None

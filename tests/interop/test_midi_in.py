@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -129,3 +130,38 @@ def test_ports_match_by_substring_through_the_backend() -> None:
         assert "Launch Control XL" in mido.Backend("puppet.mocks.midi.backend").get_input_names()
     finally:
         mock.stop()
+
+
+def test_without_a_backend_the_driver_uses_rtmidi(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("MIDO_BACKEND", raising=False)
+    driver = MidiDriver("faders", MidiOptions(port="nanoKONTROL"), MONOTONIC)
+    with contextlib.suppress(DeviceNotFound):  # no MIDI system here (or no such port)
+        driver.open()
+    assert driver._backend.name == "mido.backends.rtmidi"  # mido's default, the system's MIDI
+    driver.close()
+
+
+def test_a_machine_without_midi_is_one_clear_health_line(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from puppet.drivers.midi import driver as midi
+    from puppet.pump import DevicePump
+    from puppet.types import Health
+
+    monkeypatch.delenv("MIDO_BACKEND", raising=False)
+    monkeypatch.setattr(midi, "ALSA_SEQUENCER", str(tmp_path / "no-seq"))  # as on this machine
+    pump = DevicePump(MidiDriver("faders", MidiOptions(port="nanoKONTROL"), MONOTONIC), MONOTONIC)
+    pump.start()
+    try:
+        end = time.monotonic() + 3
+        while not pump.status().detail.startswith("open failed") and time.monotonic() < end:
+            time.sleep(0.01)
+        status = pump.status()
+    finally:
+        pump.stop()
+    assert status.health is Health.OFFLINE
+    assert status.detail == (
+        f"open failed: no MIDI system: {tmp_path / 'no-seq'} is absent (no ALSA sequencer)"
+        " for mido.backends.rtmidi"
+    )
+    assert "\n" not in status.detail
