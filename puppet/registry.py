@@ -71,6 +71,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "can": "puppet.mocks.can.cli:main",
         "serial": "puppet.mocks.serial_board.cli:main",
         "hid": "puppet.mocks.hid.cli:main",
+        "midi": "puppet.mocks.midi.cli:main",
     },
     "bench": {
         "core": "puppet.benchmarks.core:run",

@@ -165,3 +165,42 @@ def test_a_machine_without_midi_is_one_clear_health_line(
         " for mido.backends.rtmidi"
     )
     assert "\n" not in status.detail
+
+
+def test_puppet_mock_midi_is_a_fader_box_another_process_reads() -> None:
+    import json
+    import subprocess
+    import sys
+
+    box = subprocess.Popen(
+        [sys.executable, "-m", "puppet", "mock", "midi", "--port", "box 7", "--cc14", "7",
+         "--rate", "200", "--duration", "5", "--json"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    try:
+        assert box.stdout is not None
+        hello = json.loads(box.stdout.readline())
+        assert hello["port"] == "box 7" and hello["backend"] == "puppet.mocks.midi.backend"
+        driver = MidiDriver(
+            "box", MidiOptions(port="box", backend=hello["backend"], cc14=(7,)), MONOTONIC
+        )
+        driver.open()
+        try:
+            names = {name for name, _ in read(driver, want=50)}
+        finally:
+            driver.close()
+        assert {"box/cc/1", "box/cc/2", "box/cc/3", "box/cc/7"} <= names
+        assert "box/cc/39" not in names  # the LSB went into cc/7's 14 bits
+    finally:
+        box.terminate()
+        box.wait(5)
+
+
+def test_puppet_mock_midi_refuses_bad_options(capsys: pytest.CaptureFixture[str]) -> None:
+    from puppet.mocks.midi.cli import main
+
+    assert main(["--cc14", "40", "--duration", "0.01"]) == 2
+    assert "--cc14" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--cc", "1,x"])
