@@ -9,7 +9,8 @@ What one frame sends, in order, in OSC bundles of at most ``max_datagram`` bytes
   ``root`` joint; with v2.1's MR scale and offset when configured);
 * ``/VMC/Ext/Bone/Pos <HumanBodyBones name> p q`` for every mapped bone,
   ``Hips`` included: local to the nearest sent humanoid parent, rotations
-  relative to the humanoid T-pose (the rig at zero, arms along ±X), in
+  relative to the humanoid T-pose (the rig at zero, arms along ±X, or the
+  ``tpose`` the options give for a rig that rests in another pose), in
   Unity's left-handed frame (:mod:`puppet.humanoid`);
 * ``/VMC/Ext/Blend/Val name value`` for each expression, then one
   ``/VMC/Ext/Blend/Apply``.
@@ -41,6 +42,7 @@ from puppet.outputs.oscpack import FrameLayout, Template, bundles, quats_from_ma
 from puppet.outputs.schedule import DeadlineSender
 from puppet.rig.fk import ForwardKinematics
 from puppet.rig.pose import Pose
+from puppet.rig.skeleton import DofKind
 from puppet.sink import SinkContext, Tick
 from puppet.types import Health
 
@@ -82,6 +84,9 @@ class VmcOptions:
     # expression → a dof (0..1 over its limits), a binding target or a channel '<device>/<name>'
     blend_map: dict[str, str] = field(default_factory=dict)
     max_datagram: int = opt(1400, min=256, max=65000)
+    # the rig's pose that is the humanoid T-pose, dof → degrees (metres for a slide); the
+    # dofs not named are 0. Empty: the rig at zero is the T-pose (the demo's, a VRM's).
+    tpose: dict[str, float] = field(default_factory=dict)
 
     def check(self, where: Where) -> None:
         for i, text in enumerate(self.destinations):
@@ -124,6 +129,10 @@ def check_against_rig(options: VmcOptions, config: Any, where: Where) -> None:
             )
         if options.root not in _ancestors(sk, bones["Hips"]):
             raise where.key("root").error(f"an ancestor of {bones['Hips']!r} (Hips)", options.root)
+    for dof in options.tpose:
+        if dof not in sk.dof_index:
+            key = where.key("tpose").key(dof)
+            raise key.error("a dof of the rig", dof, suggest(dof, sk.dof_names))
     targets = [b.target for b in config.bindings]
     devices = [d.name for d in config.devices]
     for name, source in options.blend_map.items():
@@ -141,6 +150,17 @@ def _ancestors(sk: Any, joint: str) -> list[str]:
         out.append(sk.names[j])
         j = int(sk.parents[j])
     return out
+
+
+def tpose_q(sk: Any, tpose: dict[str, float]) -> np.ndarray:
+    """The dof vector of the T-pose: ``tpose``'s values (degrees → radians, metres as they
+    are) on zeros; names the rig lacks are left out (the config check names them)."""
+    q = np.zeros(len(sk.dof_names))
+    for dof, value in tpose.items():
+        d = sk.dof_index.get(dof)
+        if d is not None:
+            q[d] = value if sk.dof_kind[d] == int(DofKind.TRANSLATION) else np.radians(value)
+    return q
 
 
 class VmcFrame:
@@ -164,9 +184,8 @@ class VmcFrame:
         )
         self.hips_slot = slot["Hips"]
         self.root_joint = sk.index[options.root] if options.root else -1
-        # the humanoid T-pose: the rig at zero (joint frames aligned with the world)
-        ref = Pose(sk)
-        ref.q[:] = 0.0
+        ref = Pose(sk)  # the humanoid T-pose: the rig at zero, or at ``tpose``
+        ref.q[:] = tpose_q(sk, options.tpose)
         ForwardKinematics(sk).compute(ref)
         self.ref_rt = np.swapaxes(ref.world[:, :3, :3], 1, 2).copy()
         self._world_r = np.tile(np.eye(3), (len(self.bones) + 1, 1, 1))

@@ -190,6 +190,7 @@ def test_config_errors_name_the_key(tmp_path: Path) -> None:
         ('blend_map = { Blink = "nowhere/x" }', "a dof, a binding target or a channel"),
         ('destinations = ["127.0.0.1:99999"]', "destinations[0]"),
         ('root = "spine"', "an ancestor of 'pelvis'"),
+        ('tpose = { "shoulder_l.q" = 45 }', "a dof of the rig"),
     ):
         message = error_of(tmp_path, SMALL_RIG + extra)
         assert "outputs[0].options" in message and expected in message, message
@@ -232,3 +233,20 @@ def test_a_destination_that_refuses_faults_the_output_and_it_retries() -> None:
     status = out.health()
     assert status.health is Health.FAULT and "cannot send to 255.255.255.255" in status.detail
     assert out.errors >= 2 and status.retries >= 1 and out.sent == 0
+
+
+def test_a_rig_that_rests_in_another_pose_sends_rotations_from_its_tpose() -> None:
+    # as if the rig's T-pose had the left arm at shoulder_l.z = 45° (an A-pose rig at zero)
+    tpose = {"shoulder_l.z": 45.0}
+    at_tpose = frame_messages({"shoulder_l.z": 45.0}, tpose=tpose)
+    bones = {a[0]: a[1:] for addr, a in at_tpose if addr == "/VMC/Ext/Bone/Pos"}
+    for bone in ("LeftUpperArm", "LeftLowerArm", "LeftHand", "RightUpperArm"):
+        assert np.allclose(bones[bone][3:], [0, 0, 0, 1], atol=1e-7), bone  # the avatar's T-pose
+    # 80° above its T-pose raises the avatar's left arm 80°, as from zero without tpose
+    raised = receiver_world(frame_messages({"shoulder_l.z": 125.0}, tpose=tpose), demo_parents())
+    arm = raised["LeftUpperArm"][:3, :3] @ np.array([-1.0, 0.0, 0.0])
+    assert np.allclose(arm, [-np.cos(np.radians(80)), np.sin(np.radians(80)), 0.0], atol=1e-6)
+    # at zero such a rig is 45° below its T-pose: the avatar's arm goes down
+    down = receiver_world(frame_messages({}, tpose=tpose), demo_parents())
+    arm = down["LeftUpperArm"][:3, :3] @ np.array([-1.0, 0.0, 0.0])
+    assert np.allclose(arm, [-np.cos(np.radians(45)), -np.sin(np.radians(45)), 0.0], atol=1e-6)
