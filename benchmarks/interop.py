@@ -6,7 +6,9 @@ Keys (``puppet bench interop --json``):
   VMC output fed by a 250 Hz loop (target 60.0 ± 0.3);
   ``vmc_tick_to_datagram_us_p99`` — from the tick's hand-over to the last
   datagram of its frame sent (target ≤ 1000); ``vmc_cpu_share`` — the sender
-  thread's CPU time over wall time, for a 55-bone humanoid.
+  stream's CPU time over wall time, for a 55-bone humanoid (a receiver in
+  another process); ``vmc_send_floor_us_p50|p99``: only the sendto calls of
+  the same datagrams from the same loop (the machine's part).
 * ``e2e_device_to_vmc_us_p50`` / ``_p99`` — through the whole daemon: a mock
   DualShock 4 report that turns the head (right stick) is written at t0, and
   a receiver in another process gets the first VMC frame whose ``Head`` shows
@@ -16,16 +18,22 @@ Keys (``puppet bench interop --json``):
   the wait for the stream's next deadline). ``_1khz`` keys: a 1 kHz loop and a
   250 Hz stream.
 * ``vmc_in_datagram_to_sample_us_p99`` — a 20-bone VMC frame sent to the
-  ``vmc`` driver until its samples are returned (target ≤ 1000).
+  ``vmc`` driver until its samples are returned (target ≤ 1000);
+  ``vmc_in_floor_us_p50|p99``: the same frames to a plain Python reader
+  (``select``, ``recv``, a timestamp) in the same run.
 * ``osc_in_messages_per_s`` — OSC messages (bundles of 16) from another
   process through the ``osc`` driver; ``osc_in_loop_lateness_us_p99`` beside
   ``osc_in_baseline_lateness_us_p99``: a 1 kHz loop's lateness with and
-  without that traffic.
+  without that traffic; ``osc_in_sender_only_lateness_us_p99``: the traffic
+  sent to a socket nobody reads (the machine's part); ``osc_in_rt_…``: the
+  same two at SCHED_FIFO (-1 where not granted), which other processes
+  cannot delay: what is left is this process's threads (the GIL).
 * ``midi_in_messages_per_s`` — control changes through the mock backend's
   socket and the ``midi`` driver.
 * ``foxglove_cpu_share`` — the Foxglove output's thread at 60 Hz for 55
   joints with a subscribed client; ``foxglove_lateness_ratio``: a 250 Hz
-  loop's lateness p99 with it over without it (target ≤ 1.2).
+  loop's lateness p99 with it over without it (target ≤ 1.2), a viewer in
+  another process subscribed; ``foxglove_rt_…``: both at SCHED_FIFO.
 """
 
 from __future__ import annotations
