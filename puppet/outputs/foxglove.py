@@ -26,9 +26,10 @@ import numpy as np
 
 from puppet.clock import Clock
 from puppet.config.schema import opt
-from puppet.frames import RIG, transforms
+from puppet.frames import RIG, RIG_IN_WORLD, transforms
 from puppet.outputs.oscpack import quats_from_matrices
 from puppet.outputs.schedule import DeadlineSender
+from puppet.outputs.tfpack import TransformsLayout
 from puppet.rig.local import local_poses
 from puppet.sink import SinkContext, Tick
 
@@ -59,11 +60,23 @@ class FoxgloveOutput(DeadlineSender):
 
     def start(self, ctx: SinkContext) -> None:
         import foxglove
-        from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+        from foxglove.channels import SceneUpdateChannel
+        from foxglove.messages import FrameTransforms
 
         self._ctx = ctx
         self._context = foxglove.Context()
-        self._tf = FrameTransformsChannel("/puppet/tf", context=self._context)
+        sk = ctx.skeleton
+        self._frames = TransformsLayout(
+            [(p, c) for p, c, _ in transforms(sk.names, sk.parents, np.zeros((len(sk.names), 7)))]
+        )
+        self._rows = np.zeros((len(sk.names) + 1, 7))
+        self._rows[0, 3:] = RIG_IN_WORLD  # rig in world: constant
+        self._tf = foxglove.Channel(  # bytes from the layout (tfpack), the SDK's schema
+            "/puppet/tf",
+            schema=FrameTransforms.get_schema(),
+            message_encoding="protobuf",
+            context=self._context,
+        )
         self._bones = SceneUpdateChannel("/puppet/bones", context=self._context)
         self._channels = foxglove.Channel("/puppet/channels", context=self._context)
         self._health = foxglove.Channel("/puppet/health", context=self._context)
@@ -95,37 +108,17 @@ class FoxgloveOutput(DeadlineSender):
             self.server = None
 
     def send(self, tick: Tick) -> bool:
-        from foxglove.messages import (
-            FrameTransform,
-            FrameTransforms,
-            Quaternion,
-            Timestamp,
-            Vector3,
-        )
+        from foxglove.messages import Timestamp
 
         assert self._ctx is not None
         if self.server is None and not self._serve():
             return False
         sk = self._ctx.skeleton
         stamp_ns = round(tick.time * 1e9) + self._wall_offset_ns
-        stamp = Timestamp(sec=stamp_ns // 1_000_000_000, nsec=stamp_ns % 1_000_000_000)
-        local = local_poses(tick.world, sk.parents, quats_from_matrices)
-        self._tf.log(
-            FrameTransforms(
-                transforms=[
-                    FrameTransform(
-                        timestamp=stamp,
-                        parent_frame_id=parent,
-                        child_frame_id=child,
-                        translation=Vector3(x=v[0], y=v[1], z=v[2]),
-                        rotation=Quaternion(x=v[3], y=v[4], z=v[5], w=v[6]),
-                    )
-                    for parent, child, v in transforms(sk.names, sk.parents, local)
-                ]
-            ),
-            log_time=stamp_ns,
-        )
+        self._rows[1:] = local_poses(tick.world, sk.parents, quats_from_matrices)
+        self._tf.log(self._frames.encode(stamp_ns, self._rows), log_time=stamp_ns)
         if self.options.bones:
+            stamp = Timestamp(sec=stamp_ns // 1_000_000_000, nsec=stamp_ns % 1_000_000_000)
             self._bones.log(self._scene(tick, stamp), log_time=stamp_ns)
         if tick.time >= self._next_status:
             self._next_status = tick.time + 1.0 / self.options.status_hz

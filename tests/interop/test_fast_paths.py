@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import struct
 
 import numpy as np
 from hypothesis import given, settings
@@ -140,3 +141,87 @@ def test_the_vmc_scan_reads_what_decode_reads(data: bytes) -> None:
 @given(st.binary(max_size=120).map(lambda b: b"#bundle\x00" + b"\x00" * 7 + b"\x01" + b))
 def test_the_vmc_scan_agrees_on_any_immediate_bundle(data: bytes) -> None:
     assert _scanned(data) == _decoded(data)
+
+
+def _sdk_transforms(frames: list[tuple[str, str]], stamp_ns: int, rows: np.ndarray) -> bytes:
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    return FrameTransforms(
+        transforms=[
+            FrameTransform(
+                timestamp=Timestamp(sec=sec, nsec=nsec),
+                parent_frame_id=p,
+                child_frame_id=c,
+                translation=Vector3(x=r[0], y=r[1], z=r[2]),
+                rotation=Quaternion(x=r[3], y=r[4], z=r[5], w=r[6]),
+            )
+            for (p, c), r in zip(frames, rows.tolist())
+        ]
+    ).encode()
+
+
+def _fields(data: bytes) -> list[tuple[int, object]]:
+    """A protobuf message's (field number, value): varints, doubles, bytes (for the test)."""
+    out: list[tuple[int, object]] = []
+    at = 0
+    while at < len(data):
+        key, at = _read_varint(data, at)
+        kind = key & 7
+        if kind == 0:
+            value, at = _read_varint(data, at)
+            out.append((key >> 3, value))
+        elif kind == 1:
+            out.append((key >> 3, struct.unpack_from("<d", data, at)[0]))
+            at += 8
+        else:
+            assert kind == 2
+            size, at = _read_varint(data, at)
+            out.append((key >> 3, data[at : at + size]))
+            at += size
+    return out
+
+
+def _read_varint(data: bytes, at: int) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        byte = data[at]
+        at += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if not byte & 0x80:
+            return value, at
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 12),
+    st.integers(0, (2**32 - 1) * 10**9),  # the SDK's seconds are 32 bits
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+)
+def test_frame_transforms_are_the_sdks_bytes(n: int, stamp_ns: int, seed: int, zeros: bool) -> None:
+    from puppet.outputs.tfpack import TransformsLayout
+
+    rng = np.random.default_rng(seed)
+    frames = [("world", "rig")] + [(f"j{k}", f"joint_{k}é") for k in range(n - 1)]
+    rows = rng.normal(size=(n, 7)) * 10.0 ** rng.integers(-4, 4)
+    if zeros:
+        rows[rng.random(size=rows.shape) < 0.3] = 0.0
+    layout = TransformsLayout(frames)
+    layout.encode(stamp_ns + 1, rng.normal(size=(n, 7)))  # an earlier frame leaves no trace
+    got = layout.encode(stamp_ns, rows)
+    if not zeros and stamp_ns % 1_000_000_000 and stamp_ns >= 1_000_000_000:
+        assert got == _sdk_transforms(frames, stamp_ns, rows)  # the SDK leaves out only zeros
+    # read back as a receiver does: every transform, every field
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    transforms = _fields(got)
+    assert [k for k, _ in transforms] == [1] * n
+    for (_, body), (parent, child), row in zip(transforms, frames, rows):
+        fields = dict(_fields(body))  # type: ignore[arg-type]
+        stamp = dict(_fields(fields[1]))  # type: ignore[arg-type]
+        assert (stamp.get(1, 0), stamp.get(2, 0)) == (sec, nsec)
+        assert fields[2] == parent.encode() and fields[3] == child.encode()
+        vector = [v for _, v in _fields(fields[4])]  # type: ignore[arg-type]
+        quaternion = [v for _, v in _fields(fields[5])]  # type: ignore[arg-type]
+        assert vector + quaternion == row.tolist()
