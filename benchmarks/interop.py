@@ -8,7 +8,8 @@ Keys (``puppet bench interop --json``):
   datagram of its frame sent (target ≤ 1000); ``vmc_cpu_share`` — the sender
   stream's CPU time over wall time, for a 55-bone humanoid (a receiver in
   another process); ``vmc_send_floor_us_p50|p99``: only the sendto calls of
-  the same datagrams from the same loop (the machine's part).
+  the same datagrams from the same loop (the machine's part);
+  ``vmc_rt_tick_to_datagram_us_p50|p99``: the loop at SCHED_FIFO.
 * ``e2e_device_to_vmc_us_p50`` / ``_p99`` — through the whole daemon: a mock
   DualShock 4 report that turns the head (right stick) is written at t0, and
   a receiver in another process gets the first VMC frame whose ``Head`` shows
@@ -20,7 +21,8 @@ Keys (``puppet bench interop --json``):
 * ``vmc_in_datagram_to_sample_us_p99`` — a 20-bone VMC frame sent to the
   ``vmc`` driver until its samples are returned (target ≤ 1000);
   ``vmc_in_floor_us_p50|p99``: the same frames to a plain Python reader
-  (``select``, ``recv``, a timestamp) in the same run.
+  (``select``, ``recv``, a timestamp) in the same run; ``vmc_in_rt_…``: both
+  readers at SCHED_FIFO (as readers run beside a real-time loop).
 * ``osc_in_messages_per_s`` — OSC messages (bundles of 16) from another
   process through the ``osc`` driver; ``osc_in_loop_lateness_us_p99`` beside
   ``osc_in_baseline_lateness_us_p99``: a 1 kHz loop's lateness with and
@@ -136,6 +138,17 @@ def _frame_receiver() -> tuple[subprocess.Popen[str], str]:
 
 
 def vmc_out(seconds: float) -> dict[str, float]:
+    out = _vmc_out(seconds, realtime=False)
+    rt = _vmc_out(seconds / 2, realtime=True)
+    if rt["vmc_tick_to_datagram_us_p99"] >= 0:
+        out["vmc_rt_tick_to_datagram_us_p99"] = rt["vmc_tick_to_datagram_us_p99"]
+        out["vmc_rt_tick_to_datagram_us_p50"] = rt["vmc_tick_to_datagram_us_p50"]
+    return out
+
+
+def _vmc_out(seconds: float, realtime: bool) -> dict[str, float]:
+    """``realtime``: the loop at SCHED_FIFO (where granted), so the machine's other
+    processes do not preempt the frame's encoding and sending."""
     from puppet.outputs.vmc import VmcOptions, VmcOutput
 
     pipe = Pipeline(from_dict(humanoid_config(), Path("humanoid.toml")))
@@ -143,7 +156,9 @@ def vmc_out(seconds: float) -> dict[str, float]:
     out = VmcOutput("bench", VmcOptions(destinations=(dest,), preset="none"), MONOTONIC)
     out.start(_ctx(pipe))
     step = _moving(pipe)
-    loop = FixedRateLoop(lambda now: out.consume(step(now)), 250.0)
+    loop = FixedRateLoop(
+        lambda now: out.consume(step(now)), 250.0, realtime_priority=10 if realtime else None
+    )
     loop.start()
     time.sleep(seconds)
     loop.stop()
@@ -151,6 +166,12 @@ def vmc_out(seconds: float) -> dict[str, float]:
     frame = out.frame
     out.close()
     frames = [float(t) for t in receiver.communicate()[0].split()]
+    if realtime:
+        latency = list(out.latency_s) if loop.realtime else []
+        return {
+            "vmc_tick_to_datagram_us_p99": _us(latency, 99),
+            "vmc_tick_to_datagram_us_p50": _us(latency, 50),
+        }
     span = frames[-1] - frames[0] if len(frames) > 1 else 0.0
     return {
         "vmc_rate_hz": round((len(frames) - 1) / span, 2) if span else 0.0,
@@ -375,6 +396,7 @@ def vmc_in(frames: int) -> dict[str, float]:
                 got.append(time.perf_counter())
 
     lat = _vmc_in_run(encoded, driver.listener.address[1], through_driver)
+    rt_lat = _vmc_in_run(encoded[:200], driver.listener.address[1], through_driver, realtime=True)
     driver.close()
     floor_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     floor_sock.bind(("127.0.0.1", 0))
@@ -394,6 +416,7 @@ def vmc_in(frames: int) -> dict[str, float]:
                 got.append(time.perf_counter())
 
     floor = _vmc_in_run(encoded, floor_sock.getsockname()[1], plain)
+    rt_floor = _vmc_in_run(encoded[:200], floor_sock.getsockname()[1], plain, realtime=True)
     floor_sock.close()
     return {
         "vmc_in_datagram_to_sample_us_p99": _us(lat, 99),
@@ -401,15 +424,25 @@ def vmc_in(frames: int) -> dict[str, float]:
         "vmc_in_frames": len(lat),
         "vmc_in_floor_us_p99": _us(floor, 99),
         "vmc_in_floor_us_p50": _us(floor, 50),
+        # the reader at SCHED_FIFO (where granted), as beside a real-time loop
+        "vmc_in_rt_datagram_to_sample_us_p99": _us(rt_lat, 99),
+        "vmc_in_rt_floor_us_p99": _us(rt_floor, 99),
     }
 
 
-def _vmc_in_run(encoded: list[list[bytes]], port: int, read: Any) -> list[float]:
+def _vmc_in_run(
+    encoded: list[list[bytes]], port: int, read: Any, realtime: bool = False
+) -> list[float]:
     """Send each frame 10 ms apart; ``read(got)`` appends the time a frame was complete."""
     got: list[float] = []
     done = threading.Event()
 
     def reader() -> None:
+        if realtime:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(9))
+            except (AttributeError, OSError):
+                return  # not granted: no figure
         while not done.is_set():
             read(got)
 
