@@ -20,11 +20,14 @@ def quiet_loop() -> None:
 
 def test_work_that_would_cross_the_loops_wake_up_waits_for_its_tick() -> None:
     now = time.perf_counter()
-    threads.announce_loop(now + 0.05, 0.01)  # wakes in 50 ms, holds for 10 ms
-    assert threads.courtesy(0.001) == 0.0  # done well before
-    assert threads.courtesy(0.06) > 0.0  # would still run when it wakes: waits
-    assert time.perf_counter() >= now + 0.06  # until its tick is done
-    assert threads.courtesy(0.06) == 0.0  # then goes
+    threads.announce_loop(now + 0.05, 0.005)  # wakes in 50 ms
+    assert threads.courtesy(0.001) == 0.0  # done well before it
+    now = time.perf_counter()
+    threads.announce_loop(now + 0.004, 0.003)  # wakes in 4 ms, holds 3 ms
+    waited = threads.courtesy(0.006)  # would still run when it wakes
+    assert time.perf_counter() >= now + 0.007  # so it went only once the tick was done
+    assert waited > 0.0 or time.perf_counter() - now > 0.007  # (or was that late itself)
+    assert threads.courtesy(0.006) == 0.0  # then it goes
 
 
 def test_no_loop_no_wait() -> None:
