@@ -6,7 +6,10 @@ Keys (``puppet bench interop --json``):
   VMC output fed by a 250 Hz loop (target 60.0 ± 0.3);
   ``vmc_tick_to_datagram_us_p99`` — from the tick's hand-over to the last
   datagram of its frame sent (target ≤ 1000); ``vmc_cpu_share`` — the sender
-  thread's CPU time over wall time, for a 55-bone humanoid.
+  stream's CPU time over wall time, for a 55-bone humanoid (a receiver in
+  another process); ``vmc_send_floor_us_p50|p99``: only the sendto calls of
+  the same datagrams from the same loop (the machine's part);
+  ``vmc_rt_tick_to_datagram_us_p50|p99``: the loop at SCHED_FIFO.
 * ``e2e_device_to_vmc_us_p50`` / ``_p99`` — through the whole daemon: a mock
   DualShock 4 report that turns the head (right stick) is written at t0, and
   a receiver in another process gets the first VMC frame whose ``Head`` shows
@@ -16,23 +19,30 @@ Keys (``puppet bench interop --json``):
   the wait for the stream's next deadline). ``_1khz`` keys: a 1 kHz loop and a
   250 Hz stream.
 * ``vmc_in_datagram_to_sample_us_p99`` — a 20-bone VMC frame sent to the
-  ``vmc`` driver until its samples are returned (target ≤ 1000).
+  ``vmc`` driver until its samples are returned (target ≤ 1000);
+  ``vmc_in_floor_us_p50|p99``: the same frames to a plain Python reader
+  (``select``, ``recv``, a timestamp) in the same run; ``vmc_in_rt_…``: both
+  readers at SCHED_FIFO (as readers run beside a real-time loop).
 * ``osc_in_messages_per_s`` — OSC messages (bundles of 16) from another
   process through the ``osc`` driver; ``osc_in_loop_lateness_us_p99`` beside
   ``osc_in_baseline_lateness_us_p99``: a 1 kHz loop's lateness with and
-  without that traffic.
+  without that traffic; ``osc_in_sender_only_lateness_us_p99``: the traffic
+  sent to a socket nobody reads (the machine's part); ``osc_in_rt_…``: the
+  same two at SCHED_FIFO (-1 where not granted), which other processes
+  cannot delay: what is left is this process's threads (the GIL).
 * ``midi_in_messages_per_s`` — control changes through the mock backend's
   socket and the ``midi`` driver.
 * ``foxglove_cpu_share`` — the Foxglove output's thread at 60 Hz for 55
   joints with a subscribed client; ``foxglove_lateness_ratio``: a 250 Hz
-  loop's lateness p99 with it over without it (target ≤ 1.2).
+  loop's lateness p99 with it over without it (target ≤ 1.2), a viewer in
+  another process subscribed; ``foxglove_rt_…``: both at SCHED_FIFO.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import os
+import select
 import socket
 import subprocess
 import sys
@@ -100,48 +110,108 @@ def _moving(pipe: Pipeline) -> Any:
 # -- VMC out -------------------------------------------------------------------
 
 
+_FRAME_RECEIVER = r"""
+import socket, sys, time
+# a receiver in its own process (as VSeeFace is): the time each frame's first datagram came
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0))
+s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+print(s.getsockname()[1], flush=True)
+s.settimeout(float(sys.argv[1]))
+frames = []
+try:
+    while True:
+        d = s.recv(65536)
+        if b"/VMC/Ext/OK" in d[:64]:
+            frames.append(time.perf_counter())
+except TimeoutError:
+    pass
+print(" ".join(map(repr, frames)))
+"""
+
+
+def _frame_receiver() -> tuple[subprocess.Popen[str], str]:
+    receiver = subprocess.Popen(
+        [sys.executable, "-c", _FRAME_RECEIVER, "1.0"], stdout=subprocess.PIPE, text=True
+    )
+    assert receiver.stdout is not None
+    return receiver, f"127.0.0.1:{int(receiver.stdout.readline())}"
+
+
 def vmc_out(seconds: float) -> dict[str, float]:
+    out = _vmc_out(seconds, realtime=False)
+    rt = _vmc_out(seconds / 2, realtime=True)
+    if rt["vmc_tick_to_datagram_us_p99"] >= 0:
+        out["vmc_rt_tick_to_datagram_us_p99"] = rt["vmc_tick_to_datagram_us_p99"]
+        out["vmc_rt_tick_to_datagram_us_p50"] = rt["vmc_tick_to_datagram_us_p50"]
+    return out
+
+
+def _vmc_out(seconds: float, realtime: bool) -> dict[str, float]:
+    """``realtime``: the loop at SCHED_FIFO (where granted), so the machine's other
+    processes do not preempt the frame's encoding and sending."""
     from puppet.outputs.vmc import VmcOptions, VmcOutput
 
     pipe = Pipeline(from_dict(humanoid_config(), Path("humanoid.toml")))
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(0.2)
-    frames: list[float] = []
-    done = threading.Event()
-
-    def receive() -> None:
-        while not done.is_set():
-            try:
-                data = rx.recv(65536)
-            except TimeoutError:
-                continue
-            if b"/VMC/Ext/OK" in data[:64]:  # a frame's first datagram
-                frames.append(time.perf_counter())
-
-    receiver = threading.Thread(target=receive, daemon=True)
-    receiver.start()
-    dest = f"127.0.0.1:{rx.getsockname()[1]}"
+    receiver, dest = _frame_receiver()
     out = VmcOutput("bench", VmcOptions(destinations=(dest,), preset="none"), MONOTONIC)
     out.start(_ctx(pipe))
     step = _moving(pipe)
-    loop = FixedRateLoop(lambda now: out.consume(step(now)), 250.0)
+    loop = FixedRateLoop(
+        lambda now: out.consume(step(now)), 250.0, realtime_priority=10 if realtime else None
+    )
     loop.start()
     time.sleep(seconds)
     loop.stop()
     cpu = out.cpu_s
+    frame = out.frame
     out.close()
-    done.set()
-    receiver.join()
-    rx.close()
+    frames = [float(t) for t in receiver.communicate()[0].split()]
+    if realtime:
+        latency = list(out.latency_s) if loop.realtime else []
+        return {
+            "vmc_tick_to_datagram_us_p99": _us(latency, 99),
+            "vmc_tick_to_datagram_us_p50": _us(latency, 50),
+        }
     span = frames[-1] - frames[0] if len(frames) > 1 else 0.0
     return {
         "vmc_rate_hz": round((len(frames) - 1) / span, 2) if span else 0.0,
         "vmc_tick_to_datagram_us_p99": _us(list(out.latency_s), 99),
         "vmc_tick_to_datagram_us_p50": _us(list(out.latency_s), 50),
         "vmc_cpu_share": round(cpu / seconds, 4),
-        "vmc_bones": len(out.frame.bones) if out.frame else 0,
+        "vmc_bones": len(frame.bones) if frame else 0,
+        **_vmc_send_floor(pipe, seconds),
     }
+
+
+def _vmc_send_floor(pipe: Pipeline, seconds: float) -> dict[str, float]:
+    """The machine's part of ``vmc_tick_to_datagram``: the same frame's datagrams, encoded
+    once, sent from the same loop on the same schedule (only the sendto calls timed)."""
+    from puppet.outputs.vmc import VmcFrame, VmcOptions
+
+    receiver, dest = _frame_receiver()
+    host, port = dest.split(":")
+    dgrams = VmcFrame(pipe.skeleton, VmcOptions(preset="none")).datagrams(pipe.step(0.0))
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.setblocking(False)
+    step = _moving(pipe)
+    took: list[float] = []
+    every = round(250 / 60)
+
+    def tick(now: float) -> None:
+        step(now)
+        if loop.stats.ticks % every == 0:
+            t0 = time.perf_counter()
+            for d in dgrams:
+                tx.sendto(d, (host, int(port)))
+            took.append(time.perf_counter() - t0)
+
+    loop = FixedRateLoop(tick, 250.0)
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    tx.close()
+    receiver.communicate()
+    return {"vmc_send_floor_us_p99": _us(took, 99), "vmc_send_floor_us_p50": _us(took, 50)}
 
 
 # -- end to end ------------------------------------------------------------------
@@ -302,48 +372,102 @@ def e2e(steps: int, loop_hz: float, out_hz: float) -> dict[str, float]:
 
 
 def vmc_in(frames: int) -> dict[str, float]:
+    """The driver's latency beside the machine's: the same frames, sent the same way,
+    to a plain Python reader (``select``, ``recv``, a timestamp) in the same run."""
     from puppet.config import load
     from puppet.drivers.vmc.driver import VmcDriver, VmcInOptions
     from puppet.outputs.vmc import VmcFrame, VmcOptions
 
     pipe = Pipeline(load())
     encoder = VmcFrame(pipe.skeleton, VmcOptions(blend_map={"seq": "sig/x"}))
-    driver = VmcDriver("vmc", VmcInOptions(listen="127.0.0.1:0"), MONOTONIC)
-    driver.open()
-    port = driver.listener.address[1]
-    sent: dict[int, float] = {}
-    got: dict[int, float] = {}
-    done = threading.Event()
-
-    def read() -> None:
-        while not done.is_set():
-            for s in driver.read(0.05):
-                if s.channel == "vmc/blend/seq":
-                    got.setdefault(round(s.value * frames), time.perf_counter())
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tick = pipe.step(time.perf_counter())
     encoder._channel_index["sig/x"] = 0
+    encoded = []  # before the clock starts: a performer encodes in its own process
     for k in range(1, frames):
         tick.channels = np.array([k / frames])
-        dgrams = encoder.datagrams(tick)
-        time.sleep(0.01)
-        sent[k] = time.perf_counter()
-        for d in dgrams:
-            tx.sendto(d, ("127.0.0.1", port))
-    time.sleep(0.2)
-    done.set()
-    reader.join()
+        encoded.append(encoder.datagrams(tick))
+
+    driver = VmcDriver("vmc", VmcInOptions(listen="127.0.0.1:0"), MONOTONIC)
+    driver.open()
+
+    def through_driver(got: list[float]) -> None:
+        for s in driver.read(0.05):
+            if s.channel == "vmc/blend/seq":
+                got.append(time.perf_counter())
+
+    lat = _vmc_in_run(encoded, driver.listener.address[1], through_driver)
+    rt_lat = _vmc_in_run(encoded[:200], driver.listener.address[1], through_driver, realtime=True)
     driver.close()
-    tx.close()
-    lat = [got[k] - sent[k] for k in sent if k in got]
+    floor_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    floor_sock.bind(("127.0.0.1", 0))
+    floor_sock.setblocking(False)
+    per_frame, counted = len(encoded[0]), [0]
+
+    def plain(got: list[float]) -> None:
+        if not select.select([floor_sock], [], [], 0.05)[0]:
+            return
+        while True:
+            try:
+                floor_sock.recv(65536)
+            except BlockingIOError:
+                return
+            counted[0] += 1
+            if counted[0] % per_frame == 0:
+                got.append(time.perf_counter())
+
+    floor = _vmc_in_run(encoded, floor_sock.getsockname()[1], plain)
+    rt_floor = _vmc_in_run(encoded[:200], floor_sock.getsockname()[1], plain, realtime=True)
+    floor_sock.close()
     return {
         "vmc_in_datagram_to_sample_us_p99": _us(lat, 99),
         "vmc_in_datagram_to_sample_us_p50": _us(lat, 50),
         "vmc_in_frames": len(lat),
+        "vmc_in_floor_us_p99": _us(floor, 99),
+        "vmc_in_floor_us_p50": _us(floor, 50),
+        # the reader at SCHED_FIFO (where granted), as beside a real-time loop
+        "vmc_in_rt_datagram_to_sample_us_p99": _us(rt_lat, 99),
+        "vmc_in_rt_floor_us_p99": _us(rt_floor, 99),
     }
+
+
+def _vmc_in_run(
+    encoded: list[list[bytes]], port: int, read: Any, realtime: bool = False
+) -> list[float]:
+    """Send each frame 10 ms apart; ``read(got)`` appends the time a frame was complete."""
+    got: list[float] = []
+    done = threading.Event()
+
+    def reader() -> None:
+        if realtime:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(9))
+            except (AttributeError, OSError):
+                return  # not granted: no figure
+        while not done.is_set():
+            read(got)
+
+    thread = threading.Thread(target=reader, daemon=True)
+    thread.start()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent = []
+    for dgrams in encoded:
+        time.sleep(0.01)
+        sent.append(time.perf_counter())
+        for d in dgrams:
+            tx.sendto(d, ("127.0.0.1", port))
+    time.sleep(0.2)
+    done.set()
+    thread.join()
+    tx.close()
+    # each frame's completion is the first one after it was sent (and before the next)
+    out, at = [], 0
+    for k, t0 in enumerate(sent):
+        t1 = sent[k + 1] if k + 1 < len(sent) else float("inf")
+        while at < len(got) and got[at] < t0:
+            at += 1
+        if at < len(got) and got[at] < t1:
+            out.append(got[at] - t0)
+    return out
 
 
 _OSC_SENDER = r"""
@@ -358,21 +482,33 @@ n = 0
 while t < end:
     s.sendto(data, ("127.0.0.1", port)); n += 1
     t += period
-    while time.perf_counter() < t:
-        pass
+    ahead = t - time.perf_counter()
+    if ahead > 0:  # sleeps, as a sender on another machine costs this one nothing
+        time.sleep(ahead)
 print(n)
 """
 
 
-def _lateness_p99(seconds: float) -> float:
-    loop = FixedRateLoop(lambda now: None, 1000.0)
+def _lateness_p99(seconds: float, realtime: bool = False) -> float:
+    """A 1 kHz loop's lateness p99 (µs); ``realtime``: at SCHED_FIFO, so the machine's
+    other processes do not delay its wake-ups and what is left is this process's
+    threads (the GIL); -1 where that priority is not granted."""
+    loop = FixedRateLoop(lambda now: None, 1000.0, realtime_priority=10 if realtime else None)
     loop.start()
     time.sleep(seconds)
     loop.stop()
+    if realtime and not loop.realtime:
+        return -1.0
     return round(loop.stats.lateness.percentile(99) * 1e6, 1)
 
 
+def _both_lateness(seconds: float) -> tuple[float, float]:
+    return _lateness_p99(seconds / 2), _lateness_p99(seconds / 2, realtime=True)
+
+
 def osc_in(seconds: float) -> dict[str, float]:
+    """Lateness with the traffic read by the driver, beside no traffic (the baseline) and
+    the same traffic sent to a socket nobody reads (the machine's part: the sender)."""
     from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
     from pythonosc.osc_message_builder import OscMessageBuilder
 
@@ -385,10 +521,26 @@ def osc_in(seconds: float) -> dict[str, float]:
         m.add_arg(0.5)
         bundle.add_content(m.build())
     data = bundle.build().dgram
-    baseline = _lateness_p99(seconds)
+    target = 25_000 / per  # datagrams per second
+
+    def flood(port: int) -> subprocess.Popen[str]:
+        return subprocess.Popen(
+            [sys.executable, "-c", _OSC_SENDER, str(port), str(target), str(seconds), data.hex()],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    baseline, rt_baseline = _both_lateness(seconds)
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sender = flood(sink.getsockname()[1])
+    time.sleep(0.2)
+    sender_only = _lateness_p99(seconds - 0.4)
+    sender.communicate()
+    sink.close()
+
     driver = OscDriver("osc", OscInOptions(listen="127.0.0.1:0"), MONOTONIC)
     driver.open()
-    port = driver.listener.address[1]
     count = 0
     done = threading.Event()
     first = last = 0.0
@@ -404,14 +556,9 @@ def osc_in(seconds: float) -> dict[str, float]:
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
-    target = 25_000 / per  # datagrams per second
-    sender = subprocess.Popen(
-        [sys.executable, "-c", _OSC_SENDER, str(port), str(target), str(seconds), data.hex()],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    sender = flood(driver.listener.address[1])
     time.sleep(0.2)
-    loaded = _lateness_p99(seconds - 0.4)
+    loaded, rt_loaded = _both_lateness(seconds - 0.4)
     sent = int(sender.communicate()[0]) * per
     time.sleep(0.2)
     done.set()
@@ -422,6 +569,9 @@ def osc_in(seconds: float) -> dict[str, float]:
         "osc_in_messages_received_share": round(count / sent, 3) if sent else 0.0,
         "osc_in_loop_lateness_us_p99": loaded,
         "osc_in_baseline_lateness_us_p99": baseline,
+        "osc_in_sender_only_lateness_us_p99": sender_only,
+        "osc_in_rt_loop_lateness_us_p99": rt_loaded,
+        "osc_in_rt_baseline_lateness_us_p99": rt_baseline,
     }
 
 
@@ -459,17 +609,16 @@ def midi_in(messages: int) -> dict[str, float]:
 # -- Foxglove --------------------------------------------------------------------------
 
 
-def _foxglove_client(port: int, done: threading.Event) -> None:
-    from websockets.exceptions import ConnectionClosed
-    from websockets.sync.client import connect
-    from websockets.typing import Subprotocol
-
-    with (
-        contextlib.suppress(ConnectionClosed),
-        connect(f"ws://127.0.0.1:{port}", subprotocols=[Subprotocol("foxglove.sdk.v1")]) as ws,
-    ):
-        subscribed: set[int] = set()
-        while not done.is_set():
+_FOXGLOVE_CLIENT = r"""
+import json, sys, time
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+# a viewer in its own process (as Foxglove is): subscribes to every channel, takes what comes
+port, seconds = int(sys.argv[1]), float(sys.argv[2])
+end, got = time.monotonic() + seconds, 0
+try:
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+        while time.monotonic() < end:
             try:
                 frame = ws.recv(timeout=0.1)
             except TimeoutError:
@@ -478,40 +627,59 @@ def _foxglove_client(port: int, done: threading.Event) -> None:
                 msg = json.loads(frame)
                 if msg.get("op") == "advertise":
                     subs = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]]
-                    subscribed.update(c["id"] for c in msg["channels"])
                     ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            else:
+                got += 1
+except ConnectionClosed:
+    pass
+print(got)
+"""
 
 
 def foxglove(seconds: float) -> dict[str, float]:
     from puppet.outputs.foxglove import FoxgloveOptions, FoxgloveOutput
 
-    def run(with_output: bool) -> tuple[float, float]:
+    def run(with_output: bool, realtime: bool) -> tuple[float, float, int]:
         pipe = Pipeline(from_dict(humanoid_config(), Path("humanoid.toml")))
         step = _moving(pipe)
-        out = None
-        done = threading.Event()
+        out = client = None
         if with_output:
             out = FoxgloveOutput("bench", FoxgloveOptions(port=0), MONOTONIC)
             out.start(_ctx(pipe))
-            threading.Thread(target=_foxglove_client, args=(out.port, done), daemon=True).start()
+            client = subprocess.Popen(
+                [sys.executable, "-c", _FOXGLOVE_CLIENT, str(out.port), str(seconds + 1.0)],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            time.sleep(0.5)  # connected and subscribed
         consume = out.consume if out is not None else (lambda tick: None)
-        loop = FixedRateLoop(lambda now: consume(step(now)), 250.0)
+        loop = FixedRateLoop(
+            lambda now: consume(step(now)), 250.0, realtime_priority=10 if realtime else None
+        )
         loop.start()
         time.sleep(seconds)
         loop.stop()
-        done.set()
         cpu = out.cpu_s if out is not None else 0.0
-        if out is not None:
+        got = 0
+        if out is not None and client is not None:
             out.close()
-        return loop.stats.lateness.percentile(99) * 1e6, cpu / seconds
+            got = int(client.communicate()[0] or 0)
+        if realtime and not loop.realtime:
+            return -1.0, 0.0, got
+        return loop.stats.lateness.percentile(99) * 1e6, cpu / seconds, got
 
-    without, _ = run(False)
-    with_it, share = run(True)
+    without, _, _ = run(False, False)
+    with_it, share, got = run(True, False)
+    rt_without, _, _ = run(False, True)
+    rt_with, _, _ = run(True, True)
     return {
         "foxglove_cpu_share": round(share, 4),
         "foxglove_loop_lateness_us_p99": round(with_it, 1),
         "foxglove_baseline_lateness_us_p99": round(without, 1),
         "foxglove_lateness_ratio": round(with_it / without, 2) if without else 0.0,
+        "foxglove_rt_loop_lateness_us_p99": round(rt_with, 1),
+        "foxglove_rt_baseline_lateness_us_p99": round(rt_without, 1),
+        "foxglove_messages_received": got,
     }
 
 

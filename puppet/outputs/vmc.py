@@ -9,7 +9,8 @@ What one frame sends, in order, in OSC bundles of at most ``max_datagram`` bytes
   ``root`` joint; with v2.1's MR scale and offset when configured);
 * ``/VMC/Ext/Bone/Pos <HumanBodyBones name> p q`` for every mapped bone,
   ``Hips`` included: local to the nearest sent humanoid parent, rotations
-  relative to the humanoid T-pose (the rig at zero, arms along ±X), in
+  relative to the humanoid T-pose (the rig at zero, arms along ±X, or the
+  ``tpose`` the options give for a rig that rests in another pose), in
   Unity's left-handed frame (:mod:`puppet.humanoid`);
 * ``/VMC/Ext/Blend/Val name value`` for each expression, then one
   ``/VMC/Ext/Blend/Apply``.
@@ -37,14 +38,16 @@ from puppet.humanoid import (
     resolve_bone_map,
     sent_parent,
 )
-from puppet.outputs.oscpack import Template, bundles, quats_from_matrices
+from puppet.outputs.oscpack import FrameLayout, Template, bundles, quats_from_matrices
 from puppet.outputs.schedule import DeadlineSender
 from puppet.rig.fk import ForwardKinematics
 from puppet.rig.pose import Pose
+from puppet.rig.skeleton import DofKind
 from puppet.sink import SinkContext, Tick
 from puppet.types import Health
 
 VMC_PORT = 39539  # performer → marionette
+_MIRROR_ROW = np.concatenate([MIRROR_POSITION, MIRROR_QUAT])  # a (p, q) row into Unity's frame
 
 
 def parse_endpoint(text: str, default_port: int = VMC_PORT) -> tuple[str, int]:
@@ -81,6 +84,9 @@ class VmcOptions:
     # expression → a dof (0..1 over its limits), a binding target or a channel '<device>/<name>'
     blend_map: dict[str, str] = field(default_factory=dict)
     max_datagram: int = opt(1400, min=256, max=65000)
+    # the rig's pose that is the humanoid T-pose, dof → degrees (metres for a slide); the
+    # dofs not named are 0. Empty: the rig at zero is the T-pose (the demo's, a VRM's).
+    tpose: dict[str, float] = field(default_factory=dict)
 
     def check(self, where: Where) -> None:
         for i, text in enumerate(self.destinations):
@@ -123,6 +129,10 @@ def check_against_rig(options: VmcOptions, config: Any, where: Where) -> None:
             )
         if options.root not in _ancestors(sk, bones["Hips"]):
             raise where.key("root").error(f"an ancestor of {bones['Hips']!r} (Hips)", options.root)
+    for dof in options.tpose:
+        if dof not in sk.dof_index:
+            key = where.key("tpose").key(dof)
+            raise key.error("a dof of the rig", dof, suggest(dof, sk.dof_names))
     targets = [b.target for b in config.bindings]
     devices = [d.name for d in config.devices]
     for name, source in options.blend_map.items():
@@ -140,6 +150,17 @@ def _ancestors(sk: Any, joint: str) -> list[str]:
         out.append(sk.names[j])
         j = int(sk.parents[j])
     return out
+
+
+def tpose_q(sk: Any, tpose: dict[str, float]) -> np.ndarray:
+    """The dof vector of the T-pose: ``tpose``'s values (degrees → radians, metres as they
+    are) on zeros; names the rig lacks are left out (the config check names them)."""
+    q = np.zeros(len(sk.dof_names))
+    for dof, value in tpose.items():
+        d = sk.dof_index.get(dof)
+        if d is not None:
+            q[d] = value if sk.dof_kind[d] == int(DofKind.TRANSLATION) else np.radians(value)
+    return q
 
 
 class VmcFrame:
@@ -163,9 +184,8 @@ class VmcFrame:
         )
         self.hips_slot = slot["Hips"]
         self.root_joint = sk.index[options.root] if options.root else -1
-        # the humanoid T-pose: the rig at zero (joint frames aligned with the world)
-        ref = Pose(sk)
-        ref.q[:] = 0.0
+        ref = Pose(sk)  # the humanoid T-pose: the rig at zero, or at ``tpose``
+        ref.q[:] = tpose_q(sk, options.tpose)
         ForwardKinematics(sk).compute(ref)
         self.ref_rt = np.swapaxes(ref.world[:, :3, :3], 1, 2).copy()
         self._world_r = np.tile(np.eye(3), (len(self.bones) + 1, 1, 1))
@@ -182,6 +202,13 @@ class VmcFrame:
         self._blend = [Template("/VMC/Ext/Blend/Val", [name], 1) for name, *_ in self.blends]
         self._apply = Template("/VMC/Ext/Blend/Apply", [], 0).prefix
         self._t0: float | None = None
+        layout = [(self._ok[1], 0), (self._time.prefix, 1), (self._root.prefix, n_root)]
+        layout += [(t.prefix, 7) for t in self._bone] + [(t.prefix, 1) for t in self._blend]
+        self.layout = FrameLayout(
+            layout + [(self._apply, 0)] * bool(self._blend), options.max_datagram
+        )
+        self._values = np.zeros(self.layout.floats)
+        self._ref_rt_j = self.ref_rt[self.joints].copy()
 
     def _blend_sources(
         self, sk: Any, bones: dict[str, str], target_names: Sequence[str]
@@ -210,7 +237,7 @@ class VmcFrame:
         """``(1 + bones, 7)``: the root's then each bone's (p, q) in Unity's frame."""
         wr, wp = self._world_r, self._world_p
         j = self.joints
-        np.matmul(world[j, :3, :3], self.ref_rt[j], out=wr[1:])
+        np.matmul(world[j, :3, :3], self._ref_rt_j, out=wr[1:])
         wp[1:] = world[j, :3, 3]
         if self.root_joint >= 0:
             r = self.root_joint
@@ -220,16 +247,16 @@ class VmcFrame:
         rotations = self._rotations  # the root's, then each bone's local one
         rotations[0] = wr[0]
         np.matmul(parent_rt, wr[1:], out=rotations[1:])
-        local_p = np.einsum("nij,nj->ni", parent_rt, wp[1:] - wp[self.parent_slot])
+        rows = np.empty((len(j) + 1, 7))
+        rows[0, :3] = wp[0]
+        local_p = rows[1:, :3]
+        np.matmul(parent_rt, (wp[1:] - wp[self.parent_slot])[:, :, None], out=local_p[:, :, None])
         if not self.options.send_positions:
             hips = local_p[self.hips_slot - 1].copy()
             local_p[:] = 0.0
             local_p[self.hips_slot - 1] = hips
-        rows = np.empty((len(j) + 1, 7))
-        rows[0, :3], rows[1:, :3] = wp[0], local_p
         rows[:, 3:] = quats_from_matrices(rotations)
-        rows[:, :3] *= MIRROR_POSITION
-        rows[:, 3:] *= MIRROR_QUAT
+        rows *= _MIRROR_ROW
         return rows
 
     def blend_values(self, tick: Tick) -> list[float]:
@@ -271,14 +298,40 @@ class VmcFrame:
         return out
 
     def datagrams(self, tick: Tick) -> list[bytes]:
+        """The frame's bundles: :meth:`messages` bundled, written through :attr:`layout`."""
+        if self._t0 is None:
+            self._t0 = tick.time
+        tracking = 0 if any(d.health in (Health.OFFLINE, Health.FAULT) for d in tick.devices) else 1
+        self.layout.put(0, self._ok[tracking])
+        values, rows = self._values, self.pose_rows(tick.world)
+        values[0] = tick.time - self._t0
+        n_root = self._root.n
+        values[1:8] = rows[0]
+        if self.options.root_scale is not None and self.options.root_offset is not None:
+            values[8:11], values[11:14] = self.options.root_scale, self.options.root_offset
+        bones_end = 1 + n_root + 7 * len(self.bones)
+        values[1 + n_root : bones_end] = rows[1:].ravel()
+        if self._blend:
+            values[bones_end:] = self.blend_values(tick)
+        return self.layout.datagrams(values)
+
+    def plain_datagrams(self, tick: Tick) -> list[bytes]:
+        """The same bytes message by message (what :meth:`datagrams` is held to)."""
         return bundles(self.messages(tick), self.options.max_datagram)
 
 
 class VmcOutput(DeadlineSender):
-    """The sink: at each deadline the next tick goes out to every destination."""
+    """The sink: at each deadline the next tick goes out to every destination.
+
+    Inline (:mod:`puppet.outputs.schedule`): the loop's thread encodes and
+    sends the frame (non-blocking sockets: a full buffer drops the frame,
+    never waits); resolving the destinations and the retries after a fault
+    run on the sender's thread.
+    """
 
     Options = VmcOptions
     check_config = staticmethod(check_against_rig)
+    inline = True
 
     def __init__(self, name: str, options: VmcOptions, clock: Clock) -> None:
         super().__init__(name, "vmc", options.rate_hz, clock)
@@ -298,8 +351,12 @@ class VmcOutput(DeadlineSender):
     def sending_detail(self) -> str:
         return "sending to " + ", ".join(self.options.destinations)
 
-    def _connect(self) -> bool:
+    def ready(self) -> bool:
+        return bool(self._targets)
+
+    def connect(self) -> bool:
         sockets: dict[int, socket.socket] = {}
+        targets: list[tuple[socket.socket, Any, str]] = []
         for text in self.options.destinations:
             host, port = parse_endpoint(text)
             try:  # resolved once: sendto with a host name would look it up every datagram
@@ -312,22 +369,23 @@ class VmcOutput(DeadlineSender):
                 self.fail(f"cannot resolve {text}: {getattr(exc, 'strerror', None) or exc}")
                 for sock in sockets.values():
                     sock.close()
-                self._targets = []
                 return False
-            self._targets.append((sockets[family], address, text))
+            targets.append((sockets[family], address, text))
+        self._targets = targets  # whole, at once: the loop's thread sends through it
         return True
 
     def _disconnect(self) -> None:
-        for sock in {id(s): s for s, _, _ in self._targets}.values():
+        targets, self._targets = self._targets, []
+        for sock in {id(s): s for s, _, _ in targets}.values():
             sock.close()
-        self._targets = []
 
     def send(self, tick: Tick) -> bool:
         assert self.frame is not None
-        if not self._targets and not self._connect():
+        targets = self._targets
+        if not targets:  # the thread connects again before the next frame
             return False
         dgrams = self.frame.datagrams(tick)
-        for sock, address, text in self._targets:
+        for sock, address, text in targets:
             try:
                 for d in dgrams:
                     sock.sendto(d, address)
