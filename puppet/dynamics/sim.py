@@ -24,6 +24,15 @@ The inputs (anchors, animated bone vectors, collider ends) arrive once per
 loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
 the tick times and inputs: no clock is read here.
+
+At these sizes a sub-step's cost is the number of numpy calls, not their
+arithmetic (this serves ``dynamics_us_per_tick``): steps 1 and the predicted
+bone vectors of 2 are one linear map of the state, so they are one batched
+matmul with a matrix built at construction; the state (both particle
+generations, the bones, gravity, the anchor) lives in one buffer that matrix
+reads, and the two generations swap roles each sub-step instead of being
+copied; everything the sub-steps of a tick share (their inputs, the capsules'
+axes) is computed for all of them at once.
 """
 
 from __future__ import annotations
@@ -57,7 +66,8 @@ class SpringChains:
     tick at time ``t`` — ``anchor`` (C, 3), ``bones`` (C, N, 3) padded with
     zeros, ``capsules`` (K, 2, 3) collider segment ends, ``radii`` fixed at
     construction — and runs the sub-steps up to ``t``. ``x`` (C, N + 1, 3)
-    holds the particles (index 0: the anchor).
+    holds the particles (index 0: the anchor), ``x_prev`` those of the sub-step
+    before.
     """
 
     def __init__(
@@ -73,37 +83,97 @@ class SpringChains:
         for i, p in enumerate(chains):
             self.lengths[i, : len(p.lengths), 0] = p.lengths
         self.reach = self.lengths.sum(axis=(1, 2))
-        col = np.array
-        mass = col([p.mass for p in chains])[:, None, None]
-        self._damp = np.exp(-col([p.drag for p in chains])[:, None, None] / mass * self.h)
-        self._k_h2 = col([p.stiffness for p in chains])[:, None, None] / mass * self.h**2
-        self._g_h2 = col([p.gravity for p in chains])[:, None, :] * self.h**2
+        self._len = self.lengths[..., 0].copy()
         floor = [-math.inf if p.ground is None else p.ground + p.radius for p in chains]
-        self._floor = col(floor)[:, None]
+        self._floor = np.array(floor)[:, None]
         self._has_floor = any(p.ground is not None for p in chains)
-        # (C, N, K): the contact distance where a particle meets a capsule, 0 where it cannot
-        self._contact = np.zeros((c, n, k))
+        # (C, N, K): the squared contact distance where a particle meets a capsule, 0 where
+        # it cannot
+        contact = np.zeros((c, n, k))
         for i, p in enumerate(chains):
             for j in p.colliders:
-                self._contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
-        self._has_colliders = bool(self._contact.any())
-        self.x = np.zeros((c, n + 1, 3))
-        self.x_prev = np.zeros((c, n + 1, 3))
+                contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
+        self._contact = contact
+        self._contact2 = contact * contact
+        self._has_colliders = bool(contact.any())
+        # The state buffer, rows per chain: two particle generations (N + 1 each), the
+        # bones (N), gravity·h², the anchor, then the bone vectors the sub-step predicts
+        # (N); the anchor and those vectors are contiguous, so their prefix sum is the chain.
+        self._gen = (slice(0, n + 1), slice(n + 1, 2 * n + 2))
+        self._b = slice(2 * n + 2, 3 * n + 2)
+        g_row, self._a = 3 * n + 2, 3 * n + 3
+        self._d = slice(3 * n + 4, 4 * n + 4)
+        self._reads = 3 * n + 4
+        self._buf = np.zeros((c, 4 * n + 4, 3))
+        self._buf[:, g_row] = [[g * self.h**2 for g in p.gravity] for p in chains]
+        self._cur = 0  # which generation holds x
+        self._maps = (self._map(chains, n, 0), self._map(chains, n, 1))
+        self._sq = np.zeros((c, n, 3))
+        self._n2 = np.zeros((c, n))
+        self._kbuf = np.zeros((c, n, k))
+        self._kbuf2 = np.zeros((c, n, k))
+        self._k3 = np.zeros((c, n, k, 3))
+        self._k3b = np.zeros((c, n, k, 3))
         # (time, anchor, bones, capsules) of the last tick
         self._prev: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._t0 = 0.0
         self._done = 0
         self.steps = 0  # sub-steps run in the last advance
 
+    def _map(self, chains: Sequence[ChainParams], n: int, cur: int) -> np.ndarray:
+        """(C, N, reads): the state rows → the predicted bone vectors, with generation
+        ``cur`` holding x.
+
+        Particle p's prediction is x + v·damp + the springs' pull + gravity, where
+        v = x − x_prev, bone b pulls p = b + 1 by k·h²/m·(x_b + bone_b − x_p) and its
+        parent the opposite way; bone vector b is prediction b + 1 − prediction b
+        (prediction 0: the new anchor).
+        """
+        x0 = self._gen[cur].start
+        xp0 = self._gen[1 - cur].start
+        b0 = self._b.start
+        g_row, a_row = self._a - 1, self._a
+        out = np.zeros((len(chains), n, self._reads))
+        for c, p in enumerate(chains):
+            m = len(p.lengths)
+            damp = math.exp(-p.drag / p.mass * self.h)
+            kh2 = p.stiffness / p.mass * self.h**2
+            pred = np.zeros((m + 1, self._reads))
+            pred[0, a_row] = 1.0
+            for q in range(1, m + 1):
+                row = pred[q]
+                row[x0 + q] += 1.0 + damp
+                row[xp0 + q] -= damp
+                row[g_row] += 1.0
+                # bone q − 1 pulls particle q toward x_{q−1} + bone_{q−1}
+                row[x0 + q - 1] += kh2
+                row[b0 + q - 1] += kh2
+                row[x0 + q] -= kh2
+                if q < m:  # and bone q pulls it back the opposite way
+                    row[x0 + q] -= kh2
+                    row[b0 + q] -= kh2
+                    row[x0 + q + 1] += kh2
+            out[c, :m] = pred[1:] - pred[:-1]
+        return out
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._buf[:, self._gen[self._cur]]
+
+    @property
+    def x_prev(self) -> np.ndarray:
+        return self._buf[:, self._gen[1 - self._cur]]
+
     def reset(self, anchor: np.ndarray, bones: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Put chains (all, or the ``rows`` mask) at the animated pose, at rest."""
         x = np.concatenate([anchor[:, None, :], anchor[:, None, :] + np.cumsum(bones, axis=1)], 1)
+        cur, prev = self.x, self.x_prev
         if rows is None:
-            self.x[:] = x
-            self.x_prev[:] = x
+            cur[:] = x
+            prev[:] = x
         else:
-            self.x[rows] = x[rows]
-            self.x_prev[rows] = x[rows]
+            cur[rows] = x[rows]
+            prev[rows] = x[rows]
 
     def advance(
         self, t: float, anchor: np.ndarray, bones: np.ndarray, capsules: np.ndarray
@@ -124,57 +194,68 @@ class SpringChains:
         span = t - t_prev
         self.steps = steps = min(max(steps, 0), MAX_SUBSTEPS)
         if steps:
-            da, db, dc = anchor - a0, bones - b0, capsules - c0
+            fs = []
             for s in range(due - steps + 1, due + 1):
                 f = ((self._t0 + s * self.h) - t_prev) / span if span > 0 else 1.0
-                f = min(max(f, 0.0), 1.0)
-                self._substep(a0 + f * da, b0 + f * db, c0 + f * dc)
+                fs.append(min(max(f, 0.0), 1.0))
+            f_a = np.array(fs)
+            anchors = a0 + f_a[:, None, None] * (anchor - a0)
+            bones_s = b0 + f_a[:, None, None, None] * (bones - b0)
+            if self._has_colliders:
+                caps = c0 + f_a[:, None, None, None] * (capsules - c0)
+                a = caps[:, :, 0]
+                ab = caps[:, :, 1] - a
+                # t = (p − a)·ab / |ab|² = p·abi − off, the segment parameter of p
+                abi = ab / np.maximum((ab * ab).sum(axis=2), _EPS)[..., None]
+                off = (a * abi).sum(axis=2)
+                abi_t = np.swapaxes(abi, 1, 2)
+            buf, b_rows, a_row = self._buf, self._b, self._a
+            for i in range(steps):
+                buf[:, b_rows] = bones_s[i]
+                buf[:, a_row] = anchors[i]
+                self._substep()
+                if self._has_colliders:
+                    self._collide(a[i], ab[i], abi_t[i], off[i])
+                if self._has_floor:
+                    pts = self.x[:, 1:, 1]
+                    np.maximum(pts, self._floor, out=pts)
         self._prev = (t, anchor.copy(), bones.copy(), capsules.copy())
 
-    def _substep(self, anchor: np.ndarray, bones: np.ndarray, capsules: np.ndarray) -> None:
-        x, x_prev = self.x, self.x_prev
-        v = x - x_prev
-        v *= self._damp
-        np.copyto(x_prev, x)
-        pts = x[:, 1:]
-        # each bone a spring toward its animated vector, pulling both its ends
-        # (equal and opposite, so the springs conserve energy), plus gravity
-        spring = x[:, :-1] + bones
-        spring -= pts
-        spring *= self._k_h2
-        pull = spring + self._g_h2
-        pull[:, :-1] -= spring[:, 1:]
-        pull += v[:, 1:]
-        pull += pts  # the predicted positions
-        x[:, 0] = anchor
-        self._lengths(pull)
-        if self._has_colliders:
-            self._collide(capsules)
-        if self._has_floor:
-            np.maximum(pts[..., 1], self._floor, out=pts[..., 1])
+    def _substep(self) -> None:
+        """Verlet and the springs (one matmul), then the bone lengths: every predicted bone
+        vector is scaled to its rest length and the chain rebuilt from its anchor."""
+        buf = self._buf
+        d = buf[:, self._d]
+        np.matmul(self._maps[self._cur], buf[:, : self._reads], out=d)
+        sq = np.multiply(d, d, out=self._sq)
+        n2 = np.add.reduce(sq, axis=2, out=self._n2)
+        np.sqrt(n2, out=n2)
+        np.maximum(n2, _EPS, out=n2)
+        np.divide(self._len, n2, out=n2)
+        d *= n2[..., None]
+        self._cur = 1 - self._cur
+        np.cumsum(buf[:, self._a : self._d.stop], axis=1, out=buf[:, self._gen[self._cur]])
 
-    def _lengths(self, predicted: np.ndarray) -> None:
-        """Rebuild the chains from their anchors: predicted directions, rest lengths."""
-        x = self.x
-        d = np.diff(np.concatenate([x[:, :1], predicted], axis=1), axis=1)
-        norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
-        d *= self.lengths / np.maximum(norm, _EPS)
-        np.cumsum(d, axis=1, out=x[:, 1:])
-        x[:, 1:] += x[:, :1]
-
-    def _collide(self, capsules: np.ndarray) -> None:
+    def _collide(self, a: np.ndarray, ab: np.ndarray, abi_t: np.ndarray, off: np.ndarray) -> None:
         """Push particles out of every capsule they hit, along the shortest way out."""
         pts = self.x[:, 1:]
-        a = capsules[:, 0]
-        ab = capsules[:, 1] - a
-        inv = 1.0 / np.maximum(np.einsum("kd,kd->k", ab, ab), _EPS)
-        ap = pts[:, :, None, :] - a
-        t = np.einsum("cnkd,kd->cnk", ap, ab)
-        t *= inv
-        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        ap -= t[..., None] * ab  # now: from the closest point on the segment to the particle
-        dist = np.sqrt(np.einsum("cnkd,cnkd->cnk", ap, ap))
-        depth = self._contact - dist
+        t = np.matmul(pts, abi_t, out=self._kbuf)
+        t -= off
+        np.maximum(t, 0.0, out=t)
+        np.minimum(t, 1.0, out=t)
+        # from the closest point on each segment to the particle
+        ap = np.multiply(t[..., None], ab, out=self._k3)
+        ap += a
+        np.subtract(pts[:, :, None, :], ap, out=ap)
+        sq = np.multiply(ap, ap, out=self._k3b)
+        dist = np.add.reduce(sq, axis=3, out=self._kbuf2)
+        hit = np.less(dist, self._contact2, out=self._kbuf)
+        if not hit.any():
+            return
+        np.sqrt(dist, out=dist)
+        depth = np.subtract(self._contact, dist, out=self._kbuf)
         np.maximum(depth, 0.0, out=depth)
-        depth /= np.maximum(dist, _EPS)
-        pts += np.einsum("cnkd,cnk->cnd", ap, depth)
+        np.maximum(dist, _EPS, out=dist)
+        depth /= dist
+        np.multiply(ap, depth[..., None], out=ap)
+        pts += np.add.reduce(ap, axis=2)
