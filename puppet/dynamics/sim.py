@@ -45,6 +45,8 @@ import numpy as np
 
 MAX_SUBSTEPS = 100  # per tick: a stalled loop skips time rather than stalling further
 _EPS = 1e-12
+_ONES3 = np.ones(3)  # x @ ones: the sum of x's components, faster than a reduction
+_clip = np.clip if isinstance(np.clip, np.ufunc) else np._core.umath.clip  # one call, no wrapper
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,7 @@ class SpringChains:
         for i, p in enumerate(chains):
             self.lengths[i, : len(p.lengths), 0] = p.lengths
         self.reach = self.lengths.sum(axis=(1, 2))
+        self._reach2 = self.reach * self.reach
         self._len = self.lengths[..., 0].copy()
         floor = [-math.inf if p.ground is None else p.ground + p.radius for p in chains]
         self._floor = np.array(floor)[:, None]
@@ -93,8 +96,8 @@ class SpringChains:
         for i, p in enumerate(chains):
             for j in p.colliders:
                 contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
-        self._contact = contact
-        self._contact2 = contact * contact
+        self._contact = np.ascontiguousarray(np.moveaxis(contact, 2, 0))  # (K, C, N)
+        self._contact2 = self._contact * self._contact
         self._has_colliders = bool(contact.any())
         # The state buffer, rows per chain: two particle generations (N + 1 each), the
         # bones (N), gravity·h², the anchor, then the bone vectors the sub-step predicts
@@ -110,10 +113,12 @@ class SpringChains:
         self._maps = (self._map(chains, n, 0), self._map(chains, n, 1))
         self._sq = np.zeros((c, n, 3))
         self._n2 = np.zeros((c, n))
+        self._p = np.zeros((3, c, n))
         self._kbuf = np.zeros((c, n, k))
-        self._kbuf2 = np.zeros((c, n, k))
-        self._k3 = np.zeros((c, n, k, 3))
-        self._k3b = np.zeros((c, n, k, 3))
+        self._kbuf2 = np.zeros((k, c, n))
+        self._kbuf3 = np.zeros((k, c, n))
+        self._k3 = np.zeros((3, k, c, n))
+        self._k3b = np.zeros((3, k, c, n))
         # (time, anchor, bones, capsules) of the last tick
         self._prev: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._t0 = 0.0
@@ -184,10 +189,12 @@ class SpringChains:
             self._t0, self._done, self.steps = t, 0, 0
             return
         t_prev, a0, b0, c0 = self._prev
-        jumped = np.sqrt(((anchor - a0) ** 2).sum(axis=1)) > self.reach
+        da = anchor - a0
+        jumped = np.add.reduce(da * da, axis=1) > self._reach2
         if jumped.any():  # a teleport: those chains start over at the new pose
             self.reset(anchor, bones, jumped)
             a0 = np.where(jumped[:, None], anchor, a0)
+            da = anchor - a0
         due = math.floor((t - self._t0) * self.hz + 1e-9)
         steps = due - self._done
         self._done = due
@@ -199,63 +206,76 @@ class SpringChains:
                 f = ((self._t0 + s * self.h) - t_prev) / span if span > 0 else 1.0
                 fs.append(min(max(f, 0.0), 1.0))
             f_a = np.array(fs)
-            anchors = a0 + f_a[:, None, None] * (anchor - a0)
+            anchors = a0 + f_a[:, None, None] * da
             bones_s = b0 + f_a[:, None, None, None] * (bones - b0)
             if self._has_colliders:
                 caps = c0 + f_a[:, None, None, None] * (capsules - c0)
                 a = caps[:, :, 0]
                 ab = caps[:, :, 1] - a
                 # t = (p − a)·ab / |ab|² = p·abi − off, the segment parameter of p
-                abi = ab / np.maximum((ab * ab).sum(axis=2), _EPS)[..., None]
-                off = (a * abi).sum(axis=2)
+                abi = ab / np.maximum(np.add.reduce(ab * ab, axis=2), _EPS)[..., None]
+                off = np.add.reduce(a * abi, axis=2)
                 abi_t = np.swapaxes(abi, 1, 2)
-            buf, b_rows, a_row = self._buf, self._b, self._a
+                a_c = np.moveaxis(a, 2, 0)[..., None, None]  # (3, S, K, 1, 1)
+                ab_c = np.moveaxis(ab, 2, 0)[..., None, None]
+            buf, b_rows, a_row, floor = self._buf, self._b, self._a, self._floor
             for i in range(steps):
                 buf[:, b_rows] = bones_s[i]
                 buf[:, a_row] = anchors[i]
-                self._substep()
+                pts = self._substep()
                 if self._has_colliders:
-                    self._collide(a[i], ab[i], abi_t[i], off[i])
+                    self._collide(pts, a_c[:, i], ab_c[:, i], abi_t[i], off[i])
                 if self._has_floor:
-                    pts = self.x[:, 1:, 1]
-                    np.maximum(pts, self._floor, out=pts)
+                    height = pts[..., 1]
+                    np.maximum(height, floor, out=height)
         self._prev = (t, anchor.copy(), bones.copy(), capsules.copy())
 
-    def _substep(self) -> None:
+    def _substep(self) -> np.ndarray:
         """Verlet and the springs (one matmul), then the bone lengths: every predicted bone
         vector is scaled to its rest length and the chain rebuilt from its anchor."""
         buf = self._buf
         d = buf[:, self._d]
         np.matmul(self._maps[self._cur], buf[:, : self._reads], out=d)
         sq = np.multiply(d, d, out=self._sq)
-        n2 = np.add.reduce(sq, axis=2, out=self._n2)
+        n2 = np.matmul(sq, _ONES3, out=self._n2)
         np.sqrt(n2, out=n2)
         np.maximum(n2, _EPS, out=n2)
         np.divide(self._len, n2, out=n2)
         d *= n2[..., None]
-        self._cur = 1 - self._cur
-        np.cumsum(buf[:, self._a : self._d.stop], axis=1, out=buf[:, self._gen[self._cur]])
+        self._cur = cur = 1 - self._cur
+        x = buf[:, self._gen[cur]]
+        np.add.accumulate(buf[:, self._a : self._d.stop], axis=1, out=x)
+        return x[:, 1:]  # the particles (a view)
 
-    def _collide(self, a: np.ndarray, ab: np.ndarray, abi_t: np.ndarray, off: np.ndarray) -> None:
-        """Push particles out of every capsule they hit, along the shortest way out."""
-        pts = self.x[:, 1:]
+    def _collide(
+        self, pts: np.ndarray, a: np.ndarray, ab: np.ndarray, abi_t: np.ndarray, off: np.ndarray
+    ) -> None:
+        """Push the particles ``pts`` (C, N, 3) out of every capsule they hit, along the
+        shortest way out.
+
+        Pairs are laid out component first, (3, K, C, N): numpy's loops over a short
+        inner axis (the 3 of a vector) cost more than the arithmetic. ``a``, ``ab``
+        (3, K, 1, 1) are the capsules' ends and axes, ``abi_t`` (3, K) and ``off`` (K,)
+        give the segment parameter t = p·abi − off.
+        """
+        p = np.moveaxis(pts, 2, 0)
         t = np.matmul(pts, abi_t, out=self._kbuf)
         t -= off
-        np.maximum(t, 0.0, out=t)
-        np.minimum(t, 1.0, out=t)
+        _clip(t, 0.0, 1.0, out=t)
         # from the closest point on each segment to the particle
-        ap = np.multiply(t[..., None], ab, out=self._k3)
+        ap = np.multiply(np.moveaxis(t, 2, 0), ab, out=self._k3)
         ap += a
-        np.subtract(pts[:, :, None, :], ap, out=ap)
+        np.subtract(p[:, None], ap, out=ap)
         sq = np.multiply(ap, ap, out=self._k3b)
-        dist = np.add.reduce(sq, axis=3, out=self._kbuf2)
-        hit = np.less(dist, self._contact2, out=self._kbuf)
+        dist = np.add.reduce(sq, axis=0, out=self._kbuf2)
+        hit = np.less(dist, self._contact2, out=self._kbuf3)
         if not hit.any():
             return
         np.sqrt(dist, out=dist)
-        depth = np.subtract(self._contact, dist, out=self._kbuf)
+        depth = np.subtract(self._contact, dist, out=self._kbuf3)
         np.maximum(depth, 0.0, out=depth)
         np.maximum(dist, _EPS, out=dist)
         depth /= dist
-        np.multiply(ap, depth[..., None], out=ap)
-        pts += np.add.reduce(ap, axis=2)
+        np.multiply(ap, depth, out=ap)
+        push = np.add.reduce(ap, axis=1, out=self._p)
+        pts += np.moveaxis(push, 0, 2)
