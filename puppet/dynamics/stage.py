@@ -80,7 +80,13 @@ class _Group:
         ends = [[(*c.offset, 1.0), (*c.end, 1.0)] for c in colliders]
         self.col_local = np.array(ends, dtype=float).reshape(-1, 2, 4)
         self.bones = np.zeros((n_chains, width, 3))
-        self.out_rot = np.zeros((n_b + n_chains, 3, 3))
+        self.sim_bones = np.zeros((n_chains, width, 3))
+        self.slot_flat = self.slot_c * width + self.slot_n
+        # the rotations of [simulated bones; anchors' parents] (a root anchor's: identity)
+        self.out_rot = np.tile(np.eye(3), (n_b + n_chains, 1, 1))
+        self.moved_roots = n_b + np.flatnonzero(self.root_parent_a >= 0)
+        self.moved_parents = self.root_parent_a[self.root_parent_a >= 0]
+        self.local = np.zeros((n_b, 3, 3))
 
 
 class DynamicsStage:
@@ -143,14 +149,14 @@ class DynamicsStage:
             capsules = np.einsum("kij,kej->kei", world[g.col_j, :3, :], g.col_local)
             g.sim.advance(now, pos[g.roots_a], g.bones, capsules)
             x = g.sim.x
-            sim = x[g.slot_c, g.slot_n + 1] - x[g.slot_c, g.slot_n]
+            sim = np.subtract(x[:, 1:], x[:, :-1], out=g.sim_bones).reshape(-1, 3)[g.slot_flat]
             turn = _shortest_arc(anim, sim)
             rot = g.out_rot
             n_b = len(g.rot_j)
-            rot[:n_b] = turn @ world[g.rot_j, :3, :3]
-            parents = world[g.root_parent_a, :3, :3]
-            rot[n_b:] = np.where((g.root_parent_a >= 0)[:, None, None], parents, np.eye(3))
-            local = np.swapaxes(rot[g.parent_idx], 1, 2) @ rot[:n_b]
+            np.matmul(turn, world[g.rot_j, :3, :3], out=rot[:n_b])
+            if len(g.moved_roots):  # the other anchors' parents stay the identity
+                rot[g.moved_roots] = world[g.moved_parents, :3, :3]
+            local = np.matmul(np.swapaxes(rot[g.parent_idx], 1, 2), rot[:n_b], out=g.local)
             for order, bs, qs in self._ball[gi]:
                 q[qs] = _euler(local[bs], order, q[qs])
             hb, hq, axes = self._hinge[gi]
@@ -162,42 +168,49 @@ class DynamicsStage:
         self._written = q[self.dofs]
 
 
-# [v]× (row-major) as entries of [v0, v1, v2, 0] with signs: one gather builds them all
-_CROSS_AT = np.array([3, 2, 1, 2, 3, 0, 1, 0, 3])
-_CROSS_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+# The helpers below work component first, on (3, B) arrays: numpy's loops over a short
+# inner axis (the 3 of a vector) cost more than their arithmetic at these sizes.
+# [v]× (row-major, off the diagonal): entries 1, 2, 3, 5, 6, 7 are ∓ v2, v1, v2, v0, v1, v0
+_CROSS_AT = np.array([1, 2, 3, 5, 6, 7])
+_CROSS_V = np.array([2, 1, 2, 0, 1, 0])
+_CROSS_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])[:, None]
+_DIAG = np.array([0, 4, 8])
 _NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations turning directions ``u`` onto ``w`` by the shortest arc."""
-    u = u / np.maximum(np.sqrt((u * u).sum(axis=1)), 1e-12)[:, None]
-    w = w / np.maximum(np.sqrt((w * w).sum(axis=1)), 1e-12)[:, None]
-    v = u[:, _NEXT] * w[:, _LAST] - u[:, _LAST] * w[:, _NEXT]  # u × w
-    c = (u * w).sum(axis=1)
+    """(B, 3, 3) rotations turning directions ``u`` onto ``w`` (B, 3) by the shortest arc."""
+    uw = np.concatenate([u.T, w.T]).reshape(2, 3, -1)  # (2, 3, B)
+    norm = np.sqrt(np.add.reduce(uw * uw, axis=1))
+    uw /= np.maximum(norm, 1e-12)[:, None]
+    u, w = uw[0], uw[1]
+    v = u[_NEXT] * w[_LAST] - u[_LAST] * w[_NEXT]  # u × w
+    c = np.add.reduce(u * w, axis=0)
     # R = c·I + [v]× + v·vᵀ/(1 + c); a half turn has no unique axis: keep the animated bone
     flip = c <= -1.0 + 1e-9
-    cross = np.concatenate([v, np.zeros((len(v), 1))], axis=1)[:, _CROSS_AT] * _CROSS_SIGN
-    r: np.ndarray = (
-        cross.reshape(-1, 3, 3)
-        + v[:, :, None] * (v / np.where(flip, 1.0, 1.0 + c)[:, None])[:, None]
-    )
-    r += c[:, None, None] * np.eye(3)
+    r = v[:, None, :] * (v / np.where(flip, 1.0, 1.0 + c))[None, :, :]  # (3, 3, B)
+    flat = r.reshape(9, -1)
+    flat[_CROSS_AT] += v[_CROSS_V] * _CROSS_SIGN
+    flat[_DIAG] += c
     if flip.any():
-        r[flip] = np.eye(3)
-    return r
+        flat[:, flip] = np.eye(3).reshape(9, 1)
+    # contiguous: a matmul reads a transposed stack more slowly than it copies it
+    out: np.ndarray = np.ascontiguousarray(np.moveaxis(r, 2, 0))
+    return out
 
 
 def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
     """Angles (B, 3) with ``R = R_order[0]·R_order[1]·R_order[2]``, wrapped near ``near``."""
     i, j, k = _ORDER[order]
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    a = np.arctan2(-sign * r[:, j, k], r[:, k, k])
-    b = np.arcsin(np.minimum(np.maximum(sign * r[:, i, k], -1.0), 1.0))
-    c = np.arctan2(-sign * r[:, i, j], r[:, i, i])
-    out = np.stack([a, b, c], axis=1)
+    out = np.empty((3, len(r)))
+    np.arctan2(-sign * r[:, j, k], r[:, k, k], out=out[0])
+    np.arcsin(np.minimum(np.maximum(sign * r[:, i, k], -1.0), 1.0), out=out[1])
+    np.arctan2(-sign * r[:, i, j], r[:, i, i], out=out[2])
+    near = near.T
     tau = 2.0 * np.pi
     wrapped: np.ndarray = out + tau * np.round((near - out) / tau)
-    return wrapped
+    return wrapped.T
 
 
 def _hinge_angle(r: np.ndarray, axes: np.ndarray) -> np.ndarray:
