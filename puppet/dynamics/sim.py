@@ -190,7 +190,7 @@ class SpringChains:
             return
         t_prev, a0, b0, c0 = self._prev
         da = anchor - a0
-        jumped = np.add.reduce(da * da, axis=1) > self._reach2
+        jumped = np.matmul(da * da, _ONES3) > self._reach2
         if jumped.any():  # a teleport: those chains start over at the new pose
             self.reset(anchor, bones, jumped)
             a0 = np.where(jumped[:, None], anchor, a0)
@@ -205,16 +205,18 @@ class SpringChains:
             for s in range(due - steps + 1, due + 1):
                 f = ((self._t0 + s * self.h) - t_prev) / span if span > 0 else 1.0
                 fs.append(min(max(f, 0.0), 1.0))
-            f_a = np.array(fs)
-            anchors = a0 + f_a[:, None, None] * da
-            bones_s = b0 + f_a[:, None, None, None] * (bones - b0)
+            f_a = np.array(fs)[:, None]
+            # interpolated flat (one long inner loop per call), then shaped per sub-step
+            anchors = (a0.reshape(-1) + f_a * da.reshape(-1)).reshape(-1, *a0.shape)
+            bones_s = (b0.reshape(-1) + f_a * (bones - b0).reshape(-1)).reshape(-1, *b0.shape)
             if self._has_colliders:
-                caps = c0 + f_a[:, None, None, None] * (capsules - c0)
+                dc = (capsules - c0).reshape(-1)
+                caps = (c0.reshape(-1) + f_a * dc).reshape(-1, *c0.shape)
                 a = caps[:, :, 0]
                 ab = caps[:, :, 1] - a
                 # t = (p − a)·ab / |ab|² = p·abi − off, the segment parameter of p
-                abi = ab / np.maximum(np.add.reduce(ab * ab, axis=2), _EPS)[..., None]
-                off = np.add.reduce(a * abi, axis=2)
+                abi = ab / np.maximum(np.matmul(ab * ab, _ONES3), _EPS)[..., None]
+                off = np.matmul(a * abi, _ONES3)
                 abi_t = np.swapaxes(abi, 1, 2)
                 a_c = np.moveaxis(a, 2, 0)[..., None, None]  # (3, S, K, 1, 1)
                 ab_c = np.moveaxis(ab, 2, 0)[..., None, None]
