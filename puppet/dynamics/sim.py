@@ -46,7 +46,8 @@ import numpy as np
 MAX_SUBSTEPS = 100  # per tick: a stalled loop skips time rather than stalling further
 _EPS = 1e-12
 _ONES3 = np.ones(3)  # x @ ones: the sum of x's components, faster than a reduction
-_clip = np.clip if isinstance(np.clip, np.ufunc) else np._core.umath.clip  # one call, no wrapper
+# clip as one ufunc call (np.clip wraps it in Python); numpy 2 moved numpy.core to _core
+_clip: np.ufunc = getattr(getattr(np, "_core", np.core), "umath").clip  # noqa: B009
 
 
 @dataclass(frozen=True)
