@@ -47,7 +47,7 @@ MAX_SUBSTEPS = 100  # per tick: a stalled loop skips time rather than stalling f
 _EPS = 1e-12
 _ONES3 = np.ones(3)  # x @ ones: the sum of x's components, faster than a reduction
 # clip as one ufunc call (np.clip wraps it in Python); numpy 2 moved numpy.core to _core
-_clip: np.ufunc = getattr(getattr(np, "_core", np.core), "umath").clip  # noqa: B009
+clip: np.ufunc = getattr(getattr(np, "_core", np.core), "umath").clip  # noqa: B009
 
 
 @dataclass(frozen=True)
@@ -264,7 +264,7 @@ class SpringChains:
         p = np.moveaxis(pts, 2, 0)
         t = np.matmul(pts, abi_t, out=self._kbuf)
         t -= off
-        _clip(t, 0.0, 1.0, out=t)
+        clip(t, 0.0, 1.0, out=t)
         # from the closest point on each segment to the particle
         ap = np.multiply(np.moveaxis(t, 2, 0), ab, out=self._k3)
         ap += a

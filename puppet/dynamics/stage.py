@@ -18,7 +18,7 @@ import itertools
 import numpy as np
 
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
-from puppet.dynamics.sim import ChainParams, SpringChains
+from puppet.dynamics.sim import ChainParams, SpringChains, clip
 from puppet.rig import Pose, Skeleton
 from puppet.rig.skeleton import JointKind
 
@@ -102,6 +102,8 @@ class DynamicsStage:
         self.dofs = np.concatenate([np.arange(len(skeleton.dof_kind))[skeleton.dof_slices[j]]
                                     for j in joints])  # fmt: skip
         self._written = np.full(len(self.dofs), np.nan)
+        self._lower = skeleton.lower[self.dofs]
+        self._upper = skeleton.upper[self.dofs]
         self._animated = skeleton.rest_q[self.dofs].copy()
         # Writers back into q, per joint kind and Euler order: (bone indices into the
         # group's bones, q indices).
@@ -146,7 +148,7 @@ class DynamicsStage:
             pos = world[:, :3, 3]
             anim = pos[g.child_j] - pos[g.rot_j]
             g.bones[g.slot_c, g.slot_n] = anim
-            capsules = np.einsum("kij,kej->kei", world[g.col_j, :3, :], g.col_local)
+            capsules = np.matmul(g.col_local, np.swapaxes(world[g.col_j, :3, :], 1, 2))
             g.sim.advance(now, pos[g.roots_a], g.bones, capsules)
             x = g.sim.x
             sim = np.subtract(x[:, 1:], x[:, :-1], out=g.sim_bones).reshape(-1, 3)[g.slot_flat]
@@ -162,10 +164,8 @@ class DynamicsStage:
             hb, hq, axes = self._hinge[gi]
             if len(hb):
                 q[hq] = _hinge_angle(local[hb], axes)
-        sk = self.skeleton
-        q[self.dofs] = np.minimum(np.maximum(q[self.dofs], sk.lower[self.dofs]),
-                                  sk.upper[self.dofs])  # fmt: skip
-        self._written = q[self.dofs]
+        self._written = clip(q[self.dofs], self._lower, self._upper)
+        q[self.dofs] = self._written
 
 
 # The helpers below work component first, on (3, B) arrays: numpy's loops over a short
