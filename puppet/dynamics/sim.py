@@ -218,9 +218,9 @@ class SpringChains:
                 # t = (p − a)·ab / |ab|² = p·abi − off, the segment parameter of p
                 abi = ab / np.maximum(np.matmul(ab * ab, _ONES3), _EPS)[..., None]
                 off = np.matmul(a * abi, _ONES3)
-                abi_t = np.swapaxes(abi, 1, 2)
-                a_c = np.moveaxis(a, 2, 0)[..., None, None]  # (3, S, K, 1, 1)
-                ab_c = np.moveaxis(ab, 2, 0)[..., None, None]
+                abi_t = abi.swapaxes(1, 2)
+                a_c = a.transpose(2, 0, 1)[..., None, None]  # (3, S, K, 1, 1)
+                ab_c = ab.transpose(2, 0, 1)[..., None, None]
             buf, b_rows, a_row, floor = self._buf, self._b, self._a, self._floor
             for i in range(steps):
                 buf[:, b_rows] = bones_s[i]
@@ -261,12 +261,12 @@ class SpringChains:
         (3, K, 1, 1) are the capsules' ends and axes, ``abi_t`` (3, K) and ``off`` (K,)
         give the segment parameter t = p·abi − off.
         """
-        p = np.moveaxis(pts, 2, 0)
+        p = pts.transpose(2, 0, 1)
         t = np.matmul(pts, abi_t, out=self._kbuf)
         t -= off
         clip(t, 0.0, 1.0, out=t)
         # from the closest point on each segment to the particle
-        ap = np.multiply(np.moveaxis(t, 2, 0), ab, out=self._k3)
+        ap = np.multiply(t.transpose(2, 0, 1), ab, out=self._k3)
         ap += a
         np.subtract(p[:, None], ap, out=ap)
         sq = np.multiply(ap, ap, out=self._k3b)
@@ -281,4 +281,4 @@ class SpringChains:
         depth /= dist
         np.multiply(ap, depth, out=ap)
         push = np.add.reduce(ap, axis=1, out=self._p)
-        pts += np.moveaxis(push, 0, 2)
+        pts += push.transpose(1, 2, 0)

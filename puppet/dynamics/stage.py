@@ -148,7 +148,7 @@ class DynamicsStage:
             pos = world[:, :3, 3]
             anim = pos[g.child_j] - pos[g.rot_j]
             g.bones[g.slot_c, g.slot_n] = anim
-            capsules = np.matmul(g.col_local, np.swapaxes(world[g.col_j, :3, :], 1, 2))
+            capsules = np.matmul(g.col_local, world[g.col_j, :3, :].swapaxes(1, 2))
             g.sim.advance(now, pos[g.roots_a], g.bones, capsules)
             x = g.sim.x
             sim = np.subtract(x[:, 1:], x[:, :-1], out=g.sim_bones).reshape(-1, 3)[g.slot_flat]
@@ -158,7 +158,7 @@ class DynamicsStage:
             np.matmul(turn, world[g.rot_j, :3, :3], out=rot[:n_b])
             if len(g.moved_roots):  # the other anchors' parents stay the identity
                 rot[g.moved_roots] = world[g.moved_parents, :3, :3]
-            local = np.matmul(np.swapaxes(rot[g.parent_idx], 1, 2), rot[:n_b], out=g.local)
+            local = np.matmul(rot[g.parent_idx].swapaxes(1, 2), rot[:n_b], out=g.local)
             for order, bs, qs in self._ball[gi]:
                 q[qs] = _euler(local[bs], order, q[qs])
             hb, hq, axes = self._hinge[gi]
@@ -195,7 +195,7 @@ def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     if flip.any():
         flat[:, flip] = np.eye(3).reshape(9, 1)
     # contiguous: a matmul reads a transposed stack more slowly than it copies it
-    out: np.ndarray = np.ascontiguousarray(np.moveaxis(r, 2, 0))
+    out: np.ndarray = np.ascontiguousarray(r.transpose(2, 0, 1))
     return out
 
 
@@ -209,7 +209,7 @@ def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
     np.arctan2(-sign * r[:, i, j], r[:, i, i], out=out[2])
     near = near.T
     tau = 2.0 * np.pi
-    wrapped: np.ndarray = out + tau * np.round((near - out) / tau)
+    wrapped: np.ndarray = out + tau * np.rint((near - out) / tau)
     return wrapped.T
 
 
