@@ -50,6 +50,11 @@ _ONES3 = np.ones(3)  # x @ ones: the sum of x's components, faster than a reduct
 clip: np.ufunc = getattr(getattr(np, "_core", np.core), "umath").clip  # noqa: B009
 
 
+def any_of(mask: np.ndarray) -> bool:
+    """``mask.any()`` without the Python wrapper numpy puts around it."""
+    return bool(np.logical_or.reduce(mask, axis=None))
+
+
 @dataclass(frozen=True)
 class ChainParams:
     lengths: tuple[float, ...]  # rest length of each bone, root outward
@@ -118,6 +123,7 @@ class SpringChains:
         self._kbuf = np.zeros((c, n, k))
         self._kbuf2 = np.zeros((k, c, n))
         self._kbuf3 = np.zeros((k, c, n))
+        self._hit = np.zeros((k, c, n), dtype=bool)
         self._k3 = np.zeros((3, k, c, n))
         self._k3b = np.zeros((3, k, c, n))
         # (time, anchor, bones, capsules) of the last tick
@@ -192,7 +198,7 @@ class SpringChains:
         t_prev, a0, b0, c0 = self._prev
         da = anchor - a0
         jumped = np.matmul(da * da, _ONES3) > self._reach2
-        if jumped.any():  # a teleport: those chains start over at the new pose
+        if any_of(jumped):  # a teleport: those chains start over at the new pose
             self.reset(anchor, bones, jumped)
             a0 = np.where(jumped[:, None], anchor, a0)
             da = anchor - a0
@@ -271,8 +277,7 @@ class SpringChains:
         np.subtract(p[:, None], ap, out=ap)
         sq = np.multiply(ap, ap, out=self._k3b)
         dist = np.add.reduce(sq, axis=0, out=self._kbuf2)
-        hit = np.less(dist, self._contact2, out=self._kbuf3)
-        if not hit.any():
+        if not any_of(np.less(dist, self._contact2, out=self._hit)):
             return
         np.sqrt(dist, out=dist)
         depth = np.subtract(self._contact, dist, out=self._kbuf3)

@@ -18,7 +18,7 @@ import itertools
 import numpy as np
 
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
-from puppet.dynamics.sim import ChainParams, SpringChains, clip
+from puppet.dynamics.sim import ChainParams, SpringChains, any_of, clip
 from puppet.rig import Pose, Skeleton
 from puppet.rig.skeleton import JointKind
 
@@ -192,7 +192,7 @@ def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     flat = r.reshape(9, -1)
     flat[_CROSS_AT] += v[_CROSS_V] * _CROSS_SIGN
     flat[_DIAG] += c
-    if flip.any():
+    if any_of(flip):
         flat[:, flip] = np.eye(3).reshape(9, 1)
     # contiguous: a matmul reads a transposed stack more slowly than it copies it
     out: np.ndarray = np.ascontiguousarray(r.transpose(2, 0, 1))
