@@ -170,11 +170,11 @@ class DynamicsStage:
 
 # The helpers below work component first, on (3, B) arrays: numpy's loops over a short
 # inner axis (the 3 of a vector) cost more than their arithmetic at these sizes.
-# [v]× (row-major, off the diagonal): entries 1, 2, 3, 5, 6, 7 are ∓ v2, v1, v2, v0, v1, v0
-_CROSS_AT = np.array([1, 2, 3, 5, 6, 7])
-_CROSS_V = np.array([2, 1, 2, 0, 1, 0])
-_CROSS_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])[:, None]
-_DIAG = np.array([0, 4, 8])
+# [v]× + c·I, row-major, as a linear map of [v0, v1, v2, c]
+_SKEW_DIAG = np.zeros((4, 9))
+for _entry, _src, _sign in ((0, 3, 1), (1, 2, -1), (2, 1, 1), (3, 2, 1), (4, 3, 1), (5, 0, -1),
+                            (6, 1, -1), (7, 0, 1), (8, 3, 1)):  # fmt: skip
+    _SKEW_DIAG[_src, _entry] = _sign
 _NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
@@ -183,20 +183,17 @@ def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     uw = np.concatenate([u.T, w.T]).reshape(2, 3, -1)  # (2, 3, B)
     norm = np.sqrt(np.add.reduce(uw * uw, axis=1))
     uw /= np.maximum(norm, 1e-12)[:, None]
-    u, w = uw[0], uw[1]
-    v = u[_NEXT] * w[_LAST] - u[_LAST] * w[_NEXT]  # u × w
-    c = np.add.reduce(u * w, axis=0)
+    nxt, lst = uw[:, _NEXT], uw[:, _LAST]
+    v = nxt[0] * lst[1] - lst[0] * nxt[1]  # u × w
+    c = np.add.reduce(uw[0] * uw[1], axis=0)
     # R = c·I + [v]× + v·vᵀ/(1 + c); a half turn has no unique axis: keep the animated bone
     flip = c <= -1.0 + 1e-9
-    r = v[:, None, :] * (v / np.where(flip, 1.0, 1.0 + c))[None, :, :]  # (3, 3, B)
-    flat = r.reshape(9, -1)
-    flat[_CROSS_AT] += v[_CROSS_V] * _CROSS_SIGN
-    flat[_DIAG] += c
+    outer = v[:, None, :] * (v / np.where(flip, 1.0, 1.0 + c))[None, :, :]  # (3, 3, B)
+    r: np.ndarray = np.matmul(np.concatenate([v, c[None]]).T, _SKEW_DIAG).reshape(-1, 3, 3)
+    r += outer.transpose(2, 0, 1)
     if any_of(flip):
-        flat[:, flip] = np.eye(3).reshape(9, 1)
-    # contiguous: a matmul reads a transposed stack more slowly than it copies it
-    out: np.ndarray = np.ascontiguousarray(r.transpose(2, 0, 1))
-    return out
+        r[flip] = np.eye(3)
+    return r
 
 
 def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
