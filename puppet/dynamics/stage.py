@@ -196,17 +196,27 @@ def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     return r
 
 
+def _euler_gather(order: str) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``_euler`` reads a row-major rotation, and the signs: rows 0–2 the
+    numerators (a, sin b, c), rows 3 and 5 the denominators of a and c."""
+    i, j, k = _ORDER[order]
+    s = 1.0 if (j - i) % 3 == 1 else -1.0
+    at = np.array([3 * j + k, 3 * i + k, 3 * i + j, 3 * k + k, 0, 3 * i + i])
+    return at, np.array([-s, s, -s, 1.0, 1.0, 1.0])[:, None]
+
+
+_EULER = {o: _euler_gather(o) for o in _ORDER}
+
+
 def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
     """Angles (B, 3) with ``R = R_order[0]·R_order[1]·R_order[2]``, wrapped near ``near``."""
-    i, j, k = _ORDER[order]
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    at, sign = _EULER[order]
+    g = r.reshape(-1, 9)[:, at].T * sign
     out = np.empty((3, len(r)))
-    np.arctan2(-sign * r[:, j, k], r[:, k, k], out=out[0])
-    np.arcsin(np.minimum(np.maximum(sign * r[:, i, k], -1.0), 1.0), out=out[1])
-    np.arctan2(-sign * r[:, i, j], r[:, i, i], out=out[2])
-    near = near.T
+    np.arctan2(g[0:3:2], g[3:6:2], out=out[0:3:2])
+    np.arcsin(clip(g[1], -1.0, 1.0, out=out[1]), out=out[1])
     tau = 2.0 * np.pi
-    wrapped: np.ndarray = out + tau * np.rint((near - out) / tau)
+    wrapped: np.ndarray = out + tau * np.rint((near.T - out) / tau)
     return wrapped.T
 
 
