@@ -96,8 +96,8 @@ class SpringChains:
         floor = [-math.inf if p.ground is None else p.ground + p.radius for p in chains]
         self._floor = np.array(floor)[:, None]
         self._has_floor = any(p.ground is not None for p in chains)
-        # (C, N, K): the squared contact distance where a particle meets a capsule, 0 where
-        # it cannot
+        # the distance (and its square) at which a particle meets a capsule, 0 where it
+        # cannot; laid out capsule first like the tests in _collide
         contact = np.zeros((c, n, k))
         for i, p in enumerate(chains):
             for j in p.colliders:
