@@ -36,13 +36,17 @@ BUILTINS: dict[str, dict[str, str]] = {
         "osc": "puppet.drivers.osc.driver:OscDriver",
         "vmc": "puppet.drivers.vmc.driver:VmcDriver",
         "midi": "puppet.drivers.midi.driver:MidiDriver",
+        "station": "puppet.drivers.station.driver:StationDriver",
     },
     "output": {
         "dynamixel": "puppet.drivers.dynamixel.output:DynamixelServoOutput",
         "osc": "puppet.outputs.osc:OscOutput",
         "vmc": "puppet.outputs.vmc:VmcOutput",
         "foxglove": "puppet.outputs.foxglove:FoxgloveOutput",
+        "pose": "puppet.network.pose:PoseSink",
+        "take-control": "puppet.network.control:TakeControl",
         "recorder": "puppet.take.recorder:RecorderSink",
+        "station": "puppet.outputs.station:StationOutput",
     },
     "section": {
         "ik": "puppet.ik.config:parse_ik_section",
@@ -51,6 +55,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "deform": "puppet.deform.config:parse_deform_section",
         "dynamics": "puppet.dynamics.config:parse_dynamics_section",
         "retarget": "puppet.take.retarget_config:parse_retarget_section",
+        "network": "puppet.network.section:parse_network_section",
     },
     "command": {
         "hid": "puppet.drivers.hid.cli",
@@ -61,6 +66,8 @@ BUILTINS: dict[str, dict[str, str]] = {
         "rig": "puppet.character.cli",
         "onboard": "puppet.onboard_cli",
         "calibrate": "puppet.calibrate.cli",
+        "show": "puppet.network.show",
+        "remote": "puppet.network.remote",
     },
     "mockserver": {
         "dynamixel": "puppet.mocks.dynamixel.server:DynamixelBusMock",
@@ -90,6 +97,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "character": "puppet.benchmarks.character:run",
         "onboarding": "puppet.benchmarks.onboarding:run",
         "retarget": "puppet.benchmarks.retarget:run",
+        "network": "puppet.benchmarks.network:run",
     },
 }
 

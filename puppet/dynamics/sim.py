@@ -20,6 +20,12 @@ array):
 3. **Collisions**: particles are pushed out of capsules (a sphere is a capsule
    of zero length) and above a ground plane, along the shortest way out.
 
+A ``follow_parent`` chain (a VRM's spring bones) differs in two ways: each
+bone's animated vector is first turned the way its simulated parent turned
+(the pull is toward the animated pose *relative to the parent*) and pulls
+nothing back on the parent, and step 2 places each bone from its parent's
+placed end, one bone further out per pass, as a VRM viewer does.
+
 The inputs (anchors, animated bone vectors, collider ends) arrive once per
 loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
@@ -65,6 +71,9 @@ class ChainParams:
     radius: float = 0.02  # particle hit radius (m)
     ground: float | None = None  # ground plane height (world y)
     colliders: tuple[int, ...] = ()  # indices of the capsules this chain hits
+    # pull each bone toward its animated direction as its simulated parent carries it
+    # (VRM spring bones), not toward its animated direction in the world
+    follow_parent: bool = False
 
 
 class SpringChains:
@@ -126,6 +135,17 @@ class SpringChains:
         self._hit = np.zeros((k, c, n), dtype=bool)
         self._k3 = np.zeros((3, k, c, n))
         self._k3b = np.zeros((3, k, c, n))
+        # follow_parent chains (VRM spring bones): their rows (a slice when every chain is
+        # one, so what is read from the buffer is a view), rest lengths and a buffer for
+        # their predicted positions; head-first placement takes a pass per bone
+        follow = [p.follow_parent for p in chains]
+        self._any_follow = any(follow)
+        self._follow: slice | np.ndarray = (
+            slice(None) if all(follow) else np.flatnonzero(np.array(follow, dtype=bool))
+        )
+        self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
+        self._f_len = self._len[self._follow].copy()
+        self._f_pred = np.zeros((int(sum(follow)), n + 1, 3))
         # (time, anchor, bones, capsules) of the last tick
         self._prev: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._t0 = 0.0
@@ -138,8 +158,8 @@ class SpringChains:
 
         Particle p's prediction is x + v·damp + the springs' pull + gravity, where
         v = x − x_prev, bone b pulls p = b + 1 by k·h²/m·(x_b + bone_b − x_p) and its
-        parent the opposite way; bone vector b is prediction b + 1 − prediction b
-        (prediction 0: the new anchor).
+        parent the opposite way (not in a ``follow_parent`` chain); bone vector b is
+        prediction b + 1 − prediction b (prediction 0: the new anchor).
         """
         x0 = self._gen[cur].start
         xp0 = self._gen[1 - cur].start
@@ -161,7 +181,7 @@ class SpringChains:
                 row[x0 + q - 1] += kh2
                 row[b0 + q - 1] += kh2
                 row[x0 + q] -= kh2
-                if q < m:  # and bone q pulls it back the opposite way
+                if q < m and not p.follow_parent:  # and bone q pulls it back
                     row[x0 + q] -= kh2
                     row[b0 + q] -= kh2
                     row[x0 + q + 1] += kh2
@@ -231,6 +251,8 @@ class SpringChains:
             for i in range(steps):
                 buf[:, b_rows] = bones_s[i]
                 buf[:, a_row] = anchors[i]
+                if self._any_follow:
+                    self._carry()
                 pts = self._substep()
                 if self._has_colliders:
                     self._collide(pts, a_c[:, i], ab_c[:, i], abi_t[i], off[i])
@@ -245,6 +267,8 @@ class SpringChains:
         buf = self._buf
         d = buf[:, self._d]
         np.matmul(self._maps[self._cur], buf[:, : self._reads], out=d)
+        if self._any_follow:  # their predicted positions, for the head-first placement
+            np.add.accumulate(buf[self._follow, self._a : self._d.stop], axis=1, out=self._f_pred)
         sq = np.multiply(d, d, out=self._sq)
         n2 = np.matmul(sq, _ONES3, out=self._n2)
         np.sqrt(n2, out=n2)
@@ -254,7 +278,45 @@ class SpringChains:
         self._cur = cur = 1 - self._cur
         x = buf[:, self._gen[cur]]
         np.add.accumulate(buf[:, self._a : self._d.stop], axis=1, out=x)
+        if self._passes > 1:
+            self._head_first(x)
         return x[:, 1:]  # the particles (a view)
+
+    def _carry(self) -> None:
+        """Turn the ``follow_parent`` chains' bone vectors in the buffer as their simulated
+        parents turned: a child's animated vector by the shortest arc that takes its
+        parent bone's animated direction onto the parent's simulated one."""
+        buf, rows, b = self._buf, self._follow, self._b
+        x = buf[rows, self._gen[self._cur]]
+        bones = buf[rows, b]
+        sim = x[:, 1:-1] - x[:, :-2]  # each bone's simulated parent bone
+        anim = bones[:, :-1]
+        a = anim / np.maximum(np.sqrt(np.matmul(anim * anim, _ONES3)), _EPS)[..., None]
+        u = sim / np.maximum(np.sqrt(np.matmul(sim * sim, _ONES3)), _EPS)[..., None]
+        k = _cross(a, u)
+        c = np.matmul(a * u, _ONES3)[..., None]
+        v = bones[:, 1:]
+        kv = np.matmul(k * v, _ONES3)[..., None]
+        turned = v * c + _cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
+        buf[rows, b.start + 1 : b.stop] = turned
+
+    def _head_first(self, x: np.ndarray) -> None:
+        """Place the ``follow_parent`` chains' bones as a VRM viewer does: each tail at its
+        rest length from its placed head toward its predicted position, root outward. The
+        rebuild before this placed every first bone so already."""
+        rows, pred, lengths = self._follow, self._f_pred, self._f_len
+        xf = x[rows]  # a view when every chain follows its parent
+        for i in range(1, self._passes):
+            d = pred[:, i + 1] - xf[:, i]
+            norm = np.sqrt(np.matmul(d * d, _ONES3))
+            np.maximum(norm, _EPS, out=norm)
+            d *= (lengths[:, i] / norm)[:, None]
+            d += xf[:, i]
+            xf[:, i + 1] = d
+        if self._passes < xf.shape[1] - 1:  # padding past the longest of them: its tip
+            xf[:, self._passes + 1 :] = xf[:, self._passes, None]
+        if not isinstance(rows, slice):
+            x[rows] = xf
 
     def _collide(
         self, pts: np.ndarray, a: np.ndarray, ab: np.ndarray, abi_t: np.ndarray, off: np.ndarray
@@ -287,3 +349,12 @@ class SpringChains:
         np.multiply(ap, depth, out=ap)
         push = np.add.reduce(ap, axis=1, out=self._p)
         pts += push.transpose(1, 2, 0)
+
+
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (np.cross costs several times more on small arrays)."""
+    out: np.ndarray = a[..., _NEXT] * b[..., _LAST] - a[..., _LAST] * b[..., _NEXT]
+    return out

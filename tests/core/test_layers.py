@@ -30,7 +30,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "puppet.channels", "puppet.anim", "puppet.maths", "puppet.humanoid",
               "puppet.frames", "puppet.progress")),
     ("schema", ("puppet.config.schema",)),
-    ("contract", ("puppet.driver", "puppet.health", "puppet.outputs.safety")),
+    ("contract", ("puppet.driver", "puppet.health", "puppet.outputs.safety",
+                  "puppet.network")),  # the station wire: keys, codec, session, clock
     ("rig", ("puppet.rig", "puppet.deform.lattice")),
     ("files", ("puppet.io", "puppet.take", "puppet.character")),
     ("config", ("puppet.config", "puppet.character.rig", "puppet.calibrate.writeback")),  # a character file as a rig config
@@ -42,12 +43,15 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sinks", ("puppet.sink",)),  # a sink is handed the built config and skeleton
     ("pipeline", ("puppet.pipeline",)),
     ("runtime", ("puppet.loop", "puppet.pump", "puppet.status", "puppet.outputs", "puppet.view",
-                 "puppet.take.resolve", "puppet.take.recorder", "puppet.discover")),
+                 "puppet.take.resolve", "puppet.take.recorder", "puppet.discover",
+                 "puppet.take.merge",  # merge re-solves
+                 "puppet.network.pose", "puppet.network.control")),  # sinks on the wire
     ("daemon", ("puppet.daemon",)),
     ("onboarding", ("puppet.starter", "puppet.monitor")),  # they run a daemon on the devices
     ("cli", ("puppet.cli", "puppet.__main__", "puppet.take.cli", "puppet.take.play_cli",
              "puppet.view.cli", "puppet.character.cli", "puppet.onboard_cli",
-             "puppet.take.retarget_cli", "puppet.calibrate")),
+             "puppet.take.retarget_cli", "puppet.calibrate",
+             "puppet.network.show", "puppet.network.remote")),  # show, record/view --stage
 )  # fmt: skip
 ROOT_PACKAGE_LAYER = "base"  # puppet/__init__.py itself
 
@@ -57,6 +61,9 @@ PLUGIN_API = frozenset({
     "puppet.errors", "puppet.clock", "puppet.threads", "puppet.mockhub", "puppet.compiled",
     "puppet.outputs.safety", "puppet.health",
     "puppet.anim.quat", "puppet.maths.rot", "puppet.humanoid",  # maths and the humanoid bone names
+    # the station wire: drivers/station speaks the keys, codec and clock the station output does
+    "puppet.network", "puppet.network.keys", "puppet.network.codec", "puppet.network.session",
+    "puppet.network.section", "puppet.network.clock",
 })  # fmt: skip
 
 

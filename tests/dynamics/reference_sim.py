@@ -56,6 +56,11 @@ class ReferenceChains:
             for j in p.colliders:
                 self._contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
         self._has_colliders = bool(self._contact.any())
+        self._follow = np.array([p.follow_parent for p in chains], dtype=bool)
+        self._any_follow = bool(self._follow.any())
+        self._react = (~self._follow).astype(float)[:, None, None]
+        # head-first placement: one pass per bone of the longest follow_parent chain
+        self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
         self.x = np.zeros((c, n + 1, 3))
         self.x_prev = np.zeros((c, n + 1, 3))
         # (time, anchor, bones, capsules) of the last tick
@@ -106,13 +111,16 @@ class ReferenceChains:
         v *= self._damp
         np.copyto(x_prev, x)
         pts = x[:, 1:]
+        if self._any_follow:
+            bones = self._carried(bones)
         # each bone a spring toward its animated vector, pulling both its ends
         # (equal and opposite, so the springs conserve energy), plus gravity
         spring = x[:, :-1] + bones
         spring -= pts
         spring *= self._k_h2
         pull = spring + self._g_h2
-        pull[:, :-1] -= spring[:, 1:]
+        # a follow_parent chain's bone (VRM's) is pulled alone, its parent not pulled back
+        pull[:, :-1] -= spring[:, 1:] * self._react
         pull += v[:, 1:]
         pull += pts  # the predicted positions
         x[:, 0] = anchor
@@ -122,6 +130,25 @@ class ReferenceChains:
         if self._has_floor:
             np.maximum(pts[..., 1], self._floor, out=pts[..., 1])
 
+    def _carried(self, bones: np.ndarray) -> np.ndarray:
+        """Bone vectors turned as their simulated parents turn (for ``follow_parent`` chains).
+
+        A child's animated vector is turned by the shortest arc that takes its
+        parent bone's animated direction onto the parent's simulated one.
+        """
+        sim = np.diff(self.x, axis=1)[:, :-1]  # each bone's simulated parent bone
+        anim = bones[:, :-1]
+        a = anim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", anim, anim)), _EPS)[..., None]
+        b = sim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", sim, sim)), _EPS)[..., None]
+        k = np.cross(a, b)
+        c = np.einsum("cnd,cnd->cn", a, b)[..., None]
+        v = bones[:, 1:]
+        kv = np.einsum("cnd,cnd->cn", k, v)[..., None]
+        turned = v * c + np.cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
+        out = bones.copy()
+        np.copyto(out[:, 1:], turned, where=self._follow[:, None, None])
+        return out
+
     def _lengths(self, predicted: np.ndarray) -> None:
         """Rebuild the chains from their anchors: predicted directions, rest lengths."""
         x = self.x
@@ -130,6 +157,17 @@ class ReferenceChains:
         d *= self.lengths / np.maximum(norm, _EPS)
         np.cumsum(d, axis=1, out=x[:, 1:])
         x[:, 1:] += x[:, :1]
+        if self._any_follow:
+            # VRM's order: each tail at its length from its placed head. Each pass places
+            # one more bone exactly, sweeping out from the anchor, all chains at once.
+            follow = self._follow[:, None, None]
+            for _ in range(self._passes - 1):  # the rebuild above placed the first bone
+                d = predicted - x[:, :-1]
+                norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
+                d *= self.lengths / np.maximum(norm, _EPS)
+                np.cumsum(d, axis=1, out=d)
+                d += x[:, :1]
+                np.copyto(x[:, 1:], d, where=follow)
 
     def _collide(self, capsules: np.ndarray) -> None:
         """Push particles out of every capsule they hit, along the shortest way out."""

@@ -25,16 +25,17 @@ def _axis_matrix(axis: int, angle: float) -> np.ndarray:
     return m
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     n_chains=st.integers(1, 4),
     n_colliders=st.integers(0, 4),
     loop_hz=st.sampled_from([250.0, 333.0, 1000.0]),
     ground=st.booleans(),
+    follow=st.sampled_from(["none", "some", "all"]),
 )
 def test_fast_chains_equal_the_reference(
-    seed: int, n_chains: int, n_colliders: int, loop_hz: float, ground: bool
+    seed: int, n_chains: int, n_colliders: int, loop_hz: float, ground: bool, follow: str
 ) -> None:
     rng = np.random.default_rng(seed)
     chains = []
@@ -51,6 +52,7 @@ def test_fast_chains_equal_the_reference(
                 radius=0.02,
                 ground=0.8 if ground else None,
                 colliders=tuple(int(k) for k in np.flatnonzero(rng.random(n_colliders) < 0.7)),
+                follow_parent=follow == "all" or (follow == "some" and bool(rng.random() < 0.5)),
             )
         )
     radii = [float(r) for r in rng.uniform(0.02, 0.08, n_colliders)]
