@@ -146,6 +146,9 @@ class SpringChains:
         self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
         self._f_len = self._len[self._follow].copy()
         self._f_pred = np.zeros((int(sum(follow)), n + 1, 3))
+        self._f_d = np.zeros((int(sum(follow)), 3))
+        self._f_sq = np.zeros((int(sum(follow)), 3))
+        self._f_norm = np.zeros(int(sum(follow)))
         # (time, anchor, bones, capsules) of the last tick
         self._prev: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._t0 = 0.0
@@ -306,13 +309,17 @@ class SpringChains:
         rebuild before this placed every first bone so already."""
         rows, pred, lengths = self._follow, self._f_pred, self._f_len
         xf = x[rows]  # a view when every chain follows its parent
+        d, sq, norm = self._f_d, self._f_sq, self._f_norm
+        scale = norm[:, None]
         for i in range(1, self._passes):
-            d = pred[:, i + 1] - xf[:, i]
-            norm = np.sqrt(np.matmul(d * d, _ONES3))
+            head = xf[:, i]
+            np.subtract(pred[:, i + 1], head, out=d)
+            np.matmul(np.multiply(d, d, out=sq), _ONES3, out=norm)
+            np.sqrt(norm, out=norm)
             np.maximum(norm, _EPS, out=norm)
-            d *= (lengths[:, i] / norm)[:, None]
-            d += xf[:, i]
-            xf[:, i + 1] = d
+            np.divide(lengths[:, i], norm, out=norm)
+            np.multiply(d, scale, out=d)
+            np.add(d, head, out=xf[:, i + 1])
         if self._passes < xf.shape[1] - 1:  # padding past the longest of them: its tip
             xf[:, self._passes + 1 :] = xf[:, self._passes, None]
         if not isinstance(rows, slice):
