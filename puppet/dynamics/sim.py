@@ -30,6 +30,15 @@ The inputs (anchors, animated bone vectors, collider ends) arrive once per
 loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
 the tick times and inputs: no clock is read here.
+
+At these sizes a sub-step's cost is the number of numpy calls, not their
+arithmetic (this serves ``dynamics_us_per_tick``): steps 1 and the predicted
+bone vectors of 2 are one linear map of the state, so they are one batched
+matmul with a matrix built at construction; the state (both particle
+generations, the bones, gravity, the anchor) lives in one buffer that matrix
+reads, and the two generations swap roles each sub-step instead of being
+copied; everything the sub-steps of a tick share (their inputs, the capsules'
+axes) is computed for all of them at once.
 """
 
 from __future__ import annotations
@@ -42,6 +51,14 @@ import numpy as np
 
 MAX_SUBSTEPS = 100  # per tick: a stalled loop skips time rather than stalling further
 _EPS = 1e-12
+_ONES3 = np.ones(3)  # x @ ones: the sum of x's components, faster than a reduction
+# clip as one ufunc call (np.clip wraps it in Python); numpy 2 moved numpy.core to _core
+clip: np.ufunc = getattr(getattr(np, "_core", np.core), "umath").clip  # noqa: B009
+
+
+def any_of(mask: np.ndarray) -> bool:
+    """``mask.any()`` without the Python wrapper numpy puts around it."""
+    return bool(np.logical_or.reduce(mask, axis=None))
 
 
 @dataclass(frozen=True)
@@ -66,7 +83,8 @@ class SpringChains:
     tick at time ``t`` — ``anchor`` (C, 3), ``bones`` (C, N, 3) padded with
     zeros, ``capsules`` (K, 2, 3) collider segment ends, ``radii`` fixed at
     construction — and runs the sub-steps up to ``t``. ``x`` (C, N + 1, 3)
-    holds the particles (index 0: the anchor).
+    holds the particles (index 0: the anchor), ``x_prev`` those of the sub-step
+    before.
     """
 
     def __init__(
@@ -82,42 +100,115 @@ class SpringChains:
         for i, p in enumerate(chains):
             self.lengths[i, : len(p.lengths), 0] = p.lengths
         self.reach = self.lengths.sum(axis=(1, 2))
-        col = np.array
-        mass = col([p.mass for p in chains])[:, None, None]
-        self._damp = np.exp(-col([p.drag for p in chains])[:, None, None] / mass * self.h)
-        self._k_h2 = col([p.stiffness for p in chains])[:, None, None] / mass * self.h**2
-        self._g_h2 = col([p.gravity for p in chains])[:, None, :] * self.h**2
+        self._reach2 = self.reach * self.reach
+        self._len = self.lengths[..., 0].copy()
         floor = [-math.inf if p.ground is None else p.ground + p.radius for p in chains]
-        self._floor = col(floor)[:, None]
+        self._floor = np.array(floor)[:, None]
         self._has_floor = any(p.ground is not None for p in chains)
-        # (C, N, K): the contact distance where a particle meets a capsule, 0 where it cannot
-        self._contact = np.zeros((c, n, k))
+        # the distance (and its square) at which a particle meets a capsule, 0 where it
+        # cannot; laid out capsule first like the tests in _collide
+        contact = np.zeros((c, n, k))
         for i, p in enumerate(chains):
             for j in p.colliders:
-                self._contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
-        self._has_colliders = bool(self._contact.any())
-        self._follow = np.array([p.follow_parent for p in chains])
-        self._any_follow = bool(self._follow.any())
-        self._react = (~self._follow).astype(float)[:, None, None]
-        # head-first placement: one pass per bone of the longest follow_parent chain
+                contact[i, : len(p.lengths), j] = p.radius + capsule_radii[j]
+        self._contact = np.ascontiguousarray(np.moveaxis(contact, 2, 0))  # (K, C, N)
+        self._contact2 = self._contact * self._contact
+        self._has_colliders = bool(contact.any())
+        # The state buffer, rows per chain: two particle generations (N + 1 each), the
+        # bones (N), gravity·h², the anchor, then the bone vectors the sub-step predicts
+        # (N); the anchor and those vectors are contiguous, so their prefix sum is the chain.
+        self._gen = (slice(0, n + 1), slice(n + 1, 2 * n + 2))
+        self._b = slice(2 * n + 2, 3 * n + 2)
+        g_row, self._a = 3 * n + 2, 3 * n + 3
+        self._d = slice(3 * n + 4, 4 * n + 4)
+        self._reads = 3 * n + 4
+        self._buf = np.zeros((c, 4 * n + 4, 3))
+        self._buf[:, g_row] = [[g * self.h**2 for g in p.gravity] for p in chains]
+        self._cur = 0  # which generation holds x
+        self._maps = (self._map(chains, n, 0), self._map(chains, n, 1))
+        self._sq = np.zeros((c, n, 3))
+        self._n2 = np.zeros((c, n))
+        self._p = np.zeros((3, c, n))
+        self._kbuf = np.zeros((c, n, k))
+        self._kbuf2 = np.zeros((k, c, n))
+        self._kbuf3 = np.zeros((k, c, n))
+        self._hit = np.zeros((k, c, n), dtype=bool)
+        self._k3 = np.zeros((3, k, c, n))
+        self._k3b = np.zeros((3, k, c, n))
+        # follow_parent chains (VRM spring bones): their rows (a slice when every chain is
+        # one, so what is read from the buffer is a view), rest lengths and a buffer for
+        # their predicted positions; head-first placement takes a pass per bone
+        follow = [p.follow_parent for p in chains]
+        self._any_follow = any(follow)
+        self._follow: slice | np.ndarray = (
+            slice(None) if all(follow) else np.flatnonzero(np.array(follow, dtype=bool))
+        )
         self._passes = max((len(p.lengths) for p in chains if p.follow_parent), default=0)
-        self.x = np.zeros((c, n + 1, 3))
-        self.x_prev = np.zeros((c, n + 1, 3))
+        self._f_len = self._len[self._follow].copy()
+        self._f_pred = np.zeros((int(sum(follow)), n + 1, 3))
+        self._f_d = np.zeros((int(sum(follow)), 3))
+        self._f_sq = np.zeros((int(sum(follow)), 3))
+        self._f_norm = np.zeros(int(sum(follow)))
         # (time, anchor, bones, capsules) of the last tick
         self._prev: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._t0 = 0.0
         self._done = 0
         self.steps = 0  # sub-steps run in the last advance
 
+    def _map(self, chains: Sequence[ChainParams], n: int, cur: int) -> np.ndarray:
+        """(C, N, reads): the state rows → the predicted bone vectors, with generation
+        ``cur`` holding x.
+
+        Particle p's prediction is x + v·damp + the springs' pull + gravity, where
+        v = x − x_prev, bone b pulls p = b + 1 by k·h²/m·(x_b + bone_b − x_p) and its
+        parent the opposite way (not in a ``follow_parent`` chain); bone vector b is
+        prediction b + 1 − prediction b (prediction 0: the new anchor).
+        """
+        x0 = self._gen[cur].start
+        xp0 = self._gen[1 - cur].start
+        b0 = self._b.start
+        g_row, a_row = self._a - 1, self._a
+        out = np.zeros((len(chains), n, self._reads))
+        for c, p in enumerate(chains):
+            m = len(p.lengths)
+            damp = math.exp(-p.drag / p.mass * self.h)
+            kh2 = p.stiffness / p.mass * self.h**2
+            pred = np.zeros((m + 1, self._reads))
+            pred[0, a_row] = 1.0
+            for q in range(1, m + 1):
+                row = pred[q]
+                row[x0 + q] += 1.0 + damp
+                row[xp0 + q] -= damp
+                row[g_row] += 1.0
+                # bone q − 1 pulls particle q toward x_{q−1} + bone_{q−1}
+                row[x0 + q - 1] += kh2
+                row[b0 + q - 1] += kh2
+                row[x0 + q] -= kh2
+                if q < m and not p.follow_parent:  # and bone q pulls it back
+                    row[x0 + q] -= kh2
+                    row[b0 + q] -= kh2
+                    row[x0 + q + 1] += kh2
+            out[c, :m] = pred[1:] - pred[:-1]
+        return out
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._buf[:, self._gen[self._cur]]
+
+    @property
+    def x_prev(self) -> np.ndarray:
+        return self._buf[:, self._gen[1 - self._cur]]
+
     def reset(self, anchor: np.ndarray, bones: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Put chains (all, or the ``rows`` mask) at the animated pose, at rest."""
         x = np.concatenate([anchor[:, None, :], anchor[:, None, :] + np.cumsum(bones, axis=1)], 1)
+        cur, prev = self.x, self.x_prev
         if rows is None:
-            self.x[:] = x
-            self.x_prev[:] = x
+            cur[:] = x
+            prev[:] = x
         else:
-            self.x[rows] = x[rows]
-            self.x_prev[rows] = x[rows]
+            cur[rows] = x[rows]
+            prev[rows] = x[rows]
 
     def advance(
         self, t: float, anchor: np.ndarray, bones: np.ndarray, capsules: np.ndarray
@@ -128,105 +219,143 @@ class SpringChains:
             self._t0, self._done, self.steps = t, 0, 0
             return
         t_prev, a0, b0, c0 = self._prev
-        jumped = np.sqrt(((anchor - a0) ** 2).sum(axis=1)) > self.reach
-        if jumped.any():  # a teleport: those chains start over at the new pose
+        da = anchor - a0
+        jumped = np.matmul(da * da, _ONES3) > self._reach2
+        if any_of(jumped):  # a teleport: those chains start over at the new pose
             self.reset(anchor, bones, jumped)
             a0 = np.where(jumped[:, None], anchor, a0)
+            da = anchor - a0
         due = math.floor((t - self._t0) * self.hz + 1e-9)
         steps = due - self._done
         self._done = due
         span = t - t_prev
         self.steps = steps = min(max(steps, 0), MAX_SUBSTEPS)
         if steps:
-            da, db, dc = anchor - a0, bones - b0, capsules - c0
+            fs = []
             for s in range(due - steps + 1, due + 1):
                 f = ((self._t0 + s * self.h) - t_prev) / span if span > 0 else 1.0
-                f = min(max(f, 0.0), 1.0)
-                self._substep(a0 + f * da, b0 + f * db, c0 + f * dc)
+                fs.append(min(max(f, 0.0), 1.0))
+            f_a = np.array(fs)[:, None]
+            # interpolated flat (one long inner loop per call), then shaped per sub-step
+            anchors = (a0.reshape(-1) + f_a * da.reshape(-1)).reshape(-1, *a0.shape)
+            bones_s = (b0.reshape(-1) + f_a * (bones - b0).reshape(-1)).reshape(-1, *b0.shape)
+            if self._has_colliders:
+                dc = (capsules - c0).reshape(-1)
+                caps = (c0.reshape(-1) + f_a * dc).reshape(-1, *c0.shape)
+                a = caps[:, :, 0]
+                ab = caps[:, :, 1] - a
+                # t = (p − a)·ab / |ab|² = p·abi − off, the segment parameter of p
+                abi = ab / np.maximum(np.matmul(ab * ab, _ONES3), _EPS)[..., None]
+                off = np.matmul(a * abi, _ONES3)
+                abi_t = abi.swapaxes(1, 2)
+                a_c = a.transpose(2, 0, 1)[..., None, None]  # (3, S, K, 1, 1)
+                ab_c = ab.transpose(2, 0, 1)[..., None, None]
+            buf, b_rows, a_row, floor = self._buf, self._b, self._a, self._floor
+            for i in range(steps):
+                buf[:, b_rows] = bones_s[i]
+                buf[:, a_row] = anchors[i]
+                if self._any_follow:
+                    self._carry()
+                pts = self._substep()
+                if self._has_colliders:
+                    self._collide(pts, a_c[:, i], ab_c[:, i], abi_t[i], off[i])
+                if self._has_floor:
+                    height = pts[..., 1]
+                    np.maximum(height, floor, out=height)
         self._prev = (t, anchor.copy(), bones.copy(), capsules.copy())
 
-    def _substep(self, anchor: np.ndarray, bones: np.ndarray, capsules: np.ndarray) -> None:
-        x, x_prev = self.x, self.x_prev
-        v = x - x_prev
-        v *= self._damp
-        np.copyto(x_prev, x)
-        pts = x[:, 1:]
-        if self._any_follow:
-            bones = self._carried(bones)
-        # each bone a spring toward its animated vector, pulling both its ends
-        # (equal and opposite, so the springs conserve energy), plus gravity
-        spring = x[:, :-1] + bones
-        spring -= pts
-        spring *= self._k_h2
-        pull = spring + self._g_h2
-        if self._any_follow:  # VRM's bones: each pulled alone, its parent not pulled back
-            pull[:, :-1] -= spring[:, 1:] * self._react
-        else:
-            pull[:, :-1] -= spring[:, 1:]
-        pull += v[:, 1:]
-        pull += pts  # the predicted positions
-        x[:, 0] = anchor
-        self._lengths(pull)
-        if self._has_colliders:
-            self._collide(capsules)
-        if self._has_floor:
-            np.maximum(pts[..., 1], self._floor, out=pts[..., 1])
+    def _substep(self) -> np.ndarray:
+        """Verlet and the springs (one matmul), then the bone lengths: every predicted bone
+        vector is scaled to its rest length and the chain rebuilt from its anchor."""
+        buf = self._buf
+        d = buf[:, self._d]
+        np.matmul(self._maps[self._cur], buf[:, : self._reads], out=d)
+        if self._any_follow:  # their predicted positions, for the head-first placement
+            np.add.accumulate(buf[self._follow, self._a : self._d.stop], axis=1, out=self._f_pred)
+        sq = np.multiply(d, d, out=self._sq)
+        n2 = np.matmul(sq, _ONES3, out=self._n2)
+        np.sqrt(n2, out=n2)
+        np.maximum(n2, _EPS, out=n2)
+        np.divide(self._len, n2, out=n2)
+        d *= n2[..., None]
+        self._cur = cur = 1 - self._cur
+        x = buf[:, self._gen[cur]]
+        np.add.accumulate(buf[:, self._a : self._d.stop], axis=1, out=x)
+        if self._passes > 1:
+            self._head_first(x)
+        return x[:, 1:]  # the particles (a view)
 
-    def _carried(self, bones: np.ndarray) -> np.ndarray:
-        """Bone vectors turned as their simulated parents turn (for ``follow_parent`` chains).
-
-        A child's animated vector is turned by the shortest arc that takes its
-        parent bone's animated direction onto the parent's simulated one.
-        """
-        sim = np.diff(self.x, axis=1)[:, :-1]  # each bone's simulated parent bone
+    def _carry(self) -> None:
+        """Turn the ``follow_parent`` chains' bone vectors in the buffer as their simulated
+        parents turned: a child's animated vector by the shortest arc that takes its
+        parent bone's animated direction onto the parent's simulated one."""
+        buf, rows, b = self._buf, self._follow, self._b
+        x = buf[rows, self._gen[self._cur]]
+        bones = buf[rows, b]
+        sim = x[:, 1:-1] - x[:, :-2]  # each bone's simulated parent bone
         anim = bones[:, :-1]
-        a = anim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", anim, anim)), _EPS)[..., None]
-        b = sim / np.maximum(np.sqrt(np.einsum("cnd,cnd->cn", sim, sim)), _EPS)[..., None]
-        k = _cross(a, b)
-        c = np.einsum("cnd,cnd->cn", a, b)[..., None]
+        a = anim / np.maximum(np.sqrt(np.matmul(anim * anim, _ONES3)), _EPS)[..., None]
+        u = sim / np.maximum(np.sqrt(np.matmul(sim * sim, _ONES3)), _EPS)[..., None]
+        k = _cross(a, u)
+        c = np.matmul(a * u, _ONES3)[..., None]
         v = bones[:, 1:]
-        kv = np.einsum("cnd,cnd->cn", k, v)[..., None]
+        kv = np.matmul(k * v, _ONES3)[..., None]
         turned = v * c + _cross(k, v) + k * kv / np.maximum(1.0 + c, 1e-9)
-        out = bones.copy()
-        np.copyto(out[:, 1:], turned, where=self._follow[:, None, None])
-        return out
+        buf[rows, b.start + 1 : b.stop] = turned
 
-    def _lengths(self, predicted: np.ndarray) -> None:
-        """Rebuild the chains from their anchors: predicted directions, rest lengths."""
-        x = self.x
-        d = np.diff(np.concatenate([x[:, :1], predicted], axis=1), axis=1)
-        norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
-        d *= self.lengths / np.maximum(norm, _EPS)
-        np.cumsum(d, axis=1, out=x[:, 1:])
-        x[:, 1:] += x[:, :1]
-        if self._any_follow:
-            # VRM's order: each tail at its length from its placed head. Each pass places
-            # one more bone exactly, sweeping out from the anchor, all chains at once.
-            follow = self._follow[:, None, None]
-            for _ in range(self._passes - 1):  # the rebuild above placed the first bone
-                d = predicted - x[:, :-1]
-                norm = np.sqrt(np.einsum("cnd,cnd->cn", d, d))[..., None]
-                d *= self.lengths / np.maximum(norm, _EPS)
-                np.cumsum(d, axis=1, out=d)
-                d += x[:, :1]
-                np.copyto(x[:, 1:], d, where=follow)
+    def _head_first(self, x: np.ndarray) -> None:
+        """Place the ``follow_parent`` chains' bones as a VRM viewer does: each tail at its
+        rest length from its placed head toward its predicted position, root outward. The
+        rebuild before this placed every first bone so already."""
+        rows, pred, lengths = self._follow, self._f_pred, self._f_len
+        xf = x[rows]  # a view when every chain follows its parent
+        d, sq, norm = self._f_d, self._f_sq, self._f_norm
+        scale = norm[:, None]
+        for i in range(1, self._passes):
+            head = xf[:, i]
+            np.subtract(pred[:, i + 1], head, out=d)
+            np.matmul(np.multiply(d, d, out=sq), _ONES3, out=norm)
+            np.sqrt(norm, out=norm)
+            np.maximum(norm, _EPS, out=norm)
+            np.divide(lengths[:, i], norm, out=norm)
+            np.multiply(d, scale, out=d)
+            np.add(d, head, out=xf[:, i + 1])
+        if self._passes < xf.shape[1] - 1:  # padding past the longest of them: its tip
+            xf[:, self._passes + 1 :] = xf[:, self._passes, None]
+        if not isinstance(rows, slice):
+            x[rows] = xf
 
-    def _collide(self, capsules: np.ndarray) -> None:
-        """Push particles out of every capsule they hit, along the shortest way out."""
-        pts = self.x[:, 1:]
-        a = capsules[:, 0]
-        ab = capsules[:, 1] - a
-        inv = 1.0 / np.maximum(np.einsum("kd,kd->k", ab, ab), _EPS)
-        ap = pts[:, :, None, :] - a
-        t = np.einsum("cnkd,kd->cnk", ap, ab)
-        t *= inv
-        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        ap -= t[..., None] * ab  # now: from the closest point on the segment to the particle
-        dist = np.sqrt(np.einsum("cnkd,cnkd->cnk", ap, ap))
-        depth = self._contact - dist
+    def _collide(
+        self, pts: np.ndarray, a: np.ndarray, ab: np.ndarray, abi_t: np.ndarray, off: np.ndarray
+    ) -> None:
+        """Push the particles ``pts`` (C, N, 3) out of every capsule they hit, along the
+        shortest way out.
+
+        Pairs are laid out component first, (3, K, C, N): numpy's loops over a short
+        inner axis (the 3 of a vector) cost more than the arithmetic. ``a``, ``ab``
+        (3, K, 1, 1) are the capsules' ends and axes, ``abi_t`` (3, K) and ``off`` (K,)
+        give the segment parameter t = p·abi − off.
+        """
+        p = pts.transpose(2, 0, 1)
+        t = np.matmul(pts, abi_t, out=self._kbuf)
+        t -= off
+        clip(t, 0.0, 1.0, out=t)
+        # from the closest point on each segment to the particle
+        ap = np.multiply(t.transpose(2, 0, 1), ab, out=self._k3)
+        ap += a
+        np.subtract(p[:, None], ap, out=ap)
+        sq = np.multiply(ap, ap, out=self._k3b)
+        dist = np.add.reduce(sq, axis=0, out=self._kbuf2)
+        if not any_of(np.less(dist, self._contact2, out=self._hit)):
+            return
+        np.sqrt(dist, out=dist)
+        depth = np.subtract(self._contact, dist, out=self._kbuf3)
         np.maximum(depth, 0.0, out=depth)
-        depth /= np.maximum(dist, _EPS)
-        pts += np.einsum("cnkd,cnk->cnd", ap, depth)
+        np.maximum(dist, _EPS, out=dist)
+        depth /= dist
+        np.multiply(ap, depth, out=ap)
+        push = np.add.reduce(ap, axis=1, out=self._p)
+        pts += push.transpose(1, 2, 0)
 
 
 _NEXT, _LAST = [1, 2, 0], [2, 0, 1]

@@ -18,7 +18,7 @@ import itertools
 import numpy as np
 
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
-from puppet.dynamics.sim import ChainParams, SpringChains
+from puppet.dynamics.sim import ChainParams, SpringChains, any_of, clip
 from puppet.rig import Pose, Skeleton
 from puppet.rig.skeleton import JointKind
 
@@ -81,7 +81,13 @@ class _Group:
         ends = [[(*c.offset, 1.0), (*c.end, 1.0)] for c in colliders]
         self.col_local = np.array(ends, dtype=float).reshape(-1, 2, 4)
         self.bones = np.zeros((n_chains, width, 3))
-        self.out_rot = np.zeros((n_b + n_chains, 3, 3))
+        self.sim_bones = np.zeros((n_chains, width, 3))
+        self.slot_flat = self.slot_c * width + self.slot_n
+        # the rotations of [simulated bones; anchors' parents] (a root anchor's: identity)
+        self.out_rot = np.tile(np.eye(3), (n_b + n_chains, 1, 1))
+        self.moved_roots = n_b + np.flatnonzero(self.root_parent_a >= 0)
+        self.moved_parents = self.root_parent_a[self.root_parent_a >= 0]
+        self.local = np.zeros((n_b, 3, 3))
 
 
 class DynamicsStage:
@@ -97,6 +103,8 @@ class DynamicsStage:
         self.dofs = np.concatenate([np.arange(len(skeleton.dof_kind))[skeleton.dof_slices[j]]
                                     for j in joints])  # fmt: skip
         self._written = np.full(len(self.dofs), np.nan)
+        self._lower = skeleton.lower[self.dofs]
+        self._upper = skeleton.upper[self.dofs]
         self._animated = skeleton.rest_q[self.dofs].copy()
         # Writers back into q, per joint kind and Euler order: (bone indices into the
         # group's bones, q indices).
@@ -141,64 +149,76 @@ class DynamicsStage:
             pos = world[:, :3, 3]
             anim = pos[g.child_j] - pos[g.rot_j]
             g.bones[g.slot_c, g.slot_n] = anim
-            capsules = np.einsum("kij,kej->kei", world[g.col_j, :3, :], g.col_local)
+            capsules = np.matmul(g.col_local, world[g.col_j, :3, :].swapaxes(1, 2))
             g.sim.advance(now, pos[g.roots_a], g.bones, capsules)
             x = g.sim.x
-            sim = x[g.slot_c, g.slot_n + 1] - x[g.slot_c, g.slot_n]
+            sim = np.subtract(x[:, 1:], x[:, :-1], out=g.sim_bones).reshape(-1, 3)[g.slot_flat]
             turn = _shortest_arc(anim, sim)
             rot = g.out_rot
             n_b = len(g.rot_j)
-            rot[:n_b] = turn @ world[g.rot_j, :3, :3]
-            parents = world[g.root_parent_a, :3, :3]
-            rot[n_b:] = np.where((g.root_parent_a >= 0)[:, None, None], parents, np.eye(3))
-            local = np.swapaxes(rot[g.parent_idx], 1, 2) @ rot[:n_b]
+            np.matmul(turn, world[g.rot_j, :3, :3], out=rot[:n_b])
+            if len(g.moved_roots):  # the other anchors' parents stay the identity
+                rot[g.moved_roots] = world[g.moved_parents, :3, :3]
+            local = np.matmul(rot[g.parent_idx].swapaxes(1, 2), rot[:n_b], out=g.local)
             for order, bs, qs in self._ball[gi]:
                 q[qs] = _euler(local[bs], order, q[qs])
             hb, hq, axes = self._hinge[gi]
             if len(hb):
                 q[hq] = _hinge_angle(local[hb], axes)
-        sk = self.skeleton
-        q[self.dofs] = np.minimum(np.maximum(q[self.dofs], sk.lower[self.dofs]),
-                                  sk.upper[self.dofs])  # fmt: skip
-        self._written = q[self.dofs]
+        self._written = clip(q[self.dofs], self._lower, self._upper)
+        q[self.dofs] = self._written
 
 
-# [v]× (row-major) as entries of [v0, v1, v2, 0] with signs: one gather builds them all
-_CROSS_AT = np.array([3, 2, 1, 2, 3, 0, 1, 0, 3])
-_CROSS_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+# The helpers below work component first, on (3, B) arrays: numpy's loops over a short
+# inner axis (the 3 of a vector) cost more than their arithmetic at these sizes.
+# [v]× + c·I, row-major, as a linear map of [v0, v1, v2, c]
+_SKEW_DIAG = np.zeros((4, 9))
+for _entry, _src, _sign in ((0, 3, 1), (1, 2, -1), (2, 1, 1), (3, 2, 1), (4, 3, 1), (5, 0, -1),
+                            (6, 1, -1), (7, 0, 1), (8, 3, 1)):  # fmt: skip
+    _SKEW_DIAG[_src, _entry] = _sign
 _NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotations turning directions ``u`` onto ``w`` by the shortest arc."""
-    u = u / np.maximum(np.sqrt((u * u).sum(axis=1)), 1e-12)[:, None]
-    w = w / np.maximum(np.sqrt((w * w).sum(axis=1)), 1e-12)[:, None]
-    v = u[:, _NEXT] * w[:, _LAST] - u[:, _LAST] * w[:, _NEXT]  # u × w
-    c = (u * w).sum(axis=1)
+    """(B, 3, 3) rotations turning directions ``u`` onto ``w`` (B, 3) by the shortest arc."""
+    uw = np.concatenate([u.T, w.T]).reshape(2, 3, -1)  # (2, 3, B)
+    norm = np.sqrt(np.add.reduce(uw * uw, axis=1))
+    uw /= np.maximum(norm, 1e-12)[:, None]
+    nxt, lst = uw[:, _NEXT], uw[:, _LAST]
+    v = nxt[0] * lst[1] - lst[0] * nxt[1]  # u × w
+    c = np.add.reduce(uw[0] * uw[1], axis=0)
     # R = c·I + [v]× + v·vᵀ/(1 + c); a half turn has no unique axis: keep the animated bone
     flip = c <= -1.0 + 1e-9
-    cross = np.concatenate([v, np.zeros((len(v), 1))], axis=1)[:, _CROSS_AT] * _CROSS_SIGN
-    r: np.ndarray = (
-        cross.reshape(-1, 3, 3)
-        + v[:, :, None] * (v / np.where(flip, 1.0, 1.0 + c)[:, None])[:, None]
-    )
-    r += c[:, None, None] * np.eye(3)
-    if flip.any():
+    outer = v[:, None, :] * (v / np.where(flip, 1.0, 1.0 + c))[None, :, :]  # (3, 3, B)
+    r: np.ndarray = np.matmul(np.concatenate([v, c[None]]).T, _SKEW_DIAG).reshape(-1, 3, 3)
+    r += outer.transpose(2, 0, 1)
+    if any_of(flip):
         r[flip] = np.eye(3)
     return r
 
 
+def _euler_gather(order: str) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``_euler`` reads a row-major rotation, and the signs: rows 0–2 the
+    numerators (a, sin b, c), rows 3 and 5 the denominators of a and c."""
+    i, j, k = _ORDER[order]
+    s = 1.0 if (j - i) % 3 == 1 else -1.0
+    at = np.array([3 * j + k, 3 * i + k, 3 * i + j, 3 * k + k, 0, 3 * i + i])
+    return at, np.array([-s, s, -s, 1.0, 1.0, 1.0])[:, None]
+
+
+_EULER = {o: _euler_gather(o) for o in _ORDER}
+
+
 def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
     """Angles (B, 3) with ``R = R_order[0]·R_order[1]·R_order[2]``, wrapped near ``near``."""
-    i, j, k = _ORDER[order]
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    a = np.arctan2(-sign * r[:, j, k], r[:, k, k])
-    b = np.arcsin(np.minimum(np.maximum(sign * r[:, i, k], -1.0), 1.0))
-    c = np.arctan2(-sign * r[:, i, j], r[:, i, i])
-    out = np.stack([a, b, c], axis=1)
+    at, sign = _EULER[order]
+    g = r.reshape(-1, 9)[:, at].T * sign
+    out = np.empty((3, len(r)))
+    np.arctan2(g[0:3:2], g[3:6:2], out=out[0:3:2])
+    np.arcsin(clip(g[1], -1.0, 1.0, out=out[1]), out=out[1])
     tau = 2.0 * np.pi
-    wrapped: np.ndarray = out + tau * np.round((near - out) / tau)
-    return wrapped
+    wrapped: np.ndarray = out + tau * np.rint((near.T - out) / tau)
+    return wrapped.T
 
 
 def _hinge_angle(r: np.ndarray, axes: np.ndarray) -> np.ndarray:
