@@ -38,7 +38,7 @@ from __future__ import annotations
 import glob
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -106,6 +106,21 @@ class Found:
 
 
 BY_ID = "/dev/serial/by-id"
+
+
+def probe_serial_ports(
+    scope: Scope, probe: Callable[[str, dict[str, object]], Found | None]
+) -> list[Found]:
+    """``probe(port, info)`` on every port :func:`serial_ports` lists, in parallel (each
+    probe mostly waits on its port); the ports where it found something."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    ports = serial_ports(scope)
+    if not ports:
+        return []
+    with ThreadPoolExecutor(max_workers=min(8, len(ports))) as pool:
+        results = pool.map(lambda info: probe(str(info["port"]), info), ports)
+        return [f for f in results if f is not None]
 
 
 def serial_ports(scope: Scope) -> list[dict[str, object]]:

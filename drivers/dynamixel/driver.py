@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from puppet.clock import Clock
-from puppet.driver import DriverBase, Found, Scope, serial_ports
+from puppet.driver import DriverBase, Found, Scope, probe_serial_ports
 from puppet.drivers.dynamixel.cycles import ReadCycle, make_cycle
 from puppet.drivers.dynamixel.lifecycle import discover, probe
 from puppet.drivers.dynamixel.link import Link, LinkError
@@ -170,13 +170,6 @@ class DynamixelDriver(DriverBase):
     @classmethod
     def discover(cls, scope: Scope) -> list[Found]:
         """Buses answering a broadcast PING (harmless: it changes nothing on a servo)."""
-        from concurrent.futures import ThreadPoolExecutor
-
         from puppet.drivers.dynamixel.probe import probe as ping_probe
 
-        ports = serial_ports(scope)
-        if not ports:
-            return []
-        with ThreadPoolExecutor(max_workers=min(8, len(ports))) as pool:
-            results = pool.map(lambda info: ping_probe(str(info["port"]), info), ports)
-            return [f for f in results if f is not None]
+        return probe_serial_ports(scope, ping_probe)

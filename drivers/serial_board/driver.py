@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from puppet.clock import Clock
-from puppet.driver import DriverBase, Found, NoiseWatch, Scope, serial_ports
+from puppet.driver import DriverBase, Found, NoiseWatch, Scope, probe_serial_ports
 from puppet.drivers.serial_board.options import ChannelScale, SerialOptions
 from puppet.drivers.serial_board.port import detect, open_port, resolve
 from puppet.drivers.serial_board.protocols import (
@@ -201,13 +201,6 @@ class SerialBoardDriver(DriverBase):
     @classmethod
     def discover(cls, scope: Scope) -> list[Found]:
         """Boards streaming on a serial port, recognised by listening (never writing)."""
-        from concurrent.futures import ThreadPoolExecutor
-
         from puppet.drivers.serial_board.probe import probe
 
-        ports = serial_ports(scope)
-        if not ports:
-            return []
-        with ThreadPoolExecutor(max_workers=min(8, len(ports))) as pool:
-            results = pool.map(lambda info: probe(str(info["port"]), scope.listen_s, info), ports)
-            return [f for f in results if f is not None]
+        return probe_serial_ports(scope, lambda port, info: probe(port, scope.listen_s, info))

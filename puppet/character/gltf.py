@@ -547,7 +547,7 @@ def _joints(
     used: set[str] = set()
     tops = [n for n in joint_nodes if parents[n] < 0]
     if len(tops) > 1:  # a rigid scene with several root nodes: they hang from one scene root
-        name = _unique_name(
+        name = unique_name(
             "scene_root", {str(doc.json["nodes"][n].get("name")) for n in joint_nodes}
         )
         used.add(name)
@@ -571,13 +571,14 @@ def _joints(
                 f"nodes[{n}]", "uniform scale on a joint and its ancestors", scale.round(4).tolist()
             )
         raw = doc.json["nodes"][n].get("name")
-        name = _unique_name(raw if isinstance(raw, str) and raw else f"node{n}", used)
+        name = unique_name(raw if isinstance(raw, str) and raw else f"node{n}", used)
         node_joint[n] = len(joints)
         joints.append(CharacterJoint(name, parent, n, m, "free" if parent < 0 else "ball"))
     return joints, node_joint
 
 
-def _unique_name(name: str, used: set[str]) -> str:
+def unique_name(name: str, used: set[str]) -> str:
+    """``name``, or ``name.2``, ``name.3``… when it is taken; the result joins ``used``."""
     base, k = name, 1
     while name in used:
         k += 1

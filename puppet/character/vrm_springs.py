@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from puppet.character.gltf import Document
+from puppet.character.gltf import Document, unique_name
 from puppet.character.model import Character, CharacterJoint, Spring, SpringCollider
 
 EXT1 = "extensions.VRMC_springBone"
@@ -296,19 +296,10 @@ def springs0(
             n = float(np.linalg.norm(up))
             rest = leaf.rest.copy()
             rest[:3, 3] += up / n * LEAF_TAIL_M if n > 1e-9 else (0.0, -LEAF_TAIL_M, 0.0)
-            tail = _fresh(f"{leaf.name}_tail", names)
+            tail = unique_name(f"{leaf.name}_tail", names)
             path.append(len(joints))
             joints.append(CharacterJoint(tail, path[-2], -1, rest, "fixed"))
             chain = tuple(joints[j].name for j in path)
             springs.append(Spring(f"{group}_{chain[0]}", chain, *params, gdir, hit, tuple(hits)))
     with_tails = dataclasses.replace(base, joints=tuple(joints))
     return with_tails, tuple(springs), tuple(colliders)
-
-
-def _fresh(name: str, used: set[str]) -> str:
-    base, k = name, 1
-    while name in used:
-        k += 1
-        name = f"{base}.{k}"
-    used.add(name)
-    return name
