@@ -43,10 +43,14 @@ from puppet.network import keys
 from puppet.network.clock import PING, PONG, ClockEstimator
 from puppet.network.codec import CodecError, Decoder
 from puppet.network.session import SHARED
+from puppet.threads import courtesy, follow_loop
 from puppet.types import ChannelSpec, Health, Sample
 
 CLOCK_CHANNELS = ("clock/offset_us", "clock/rtt_us")
 _FAST_PINGS = 16  # at start, to have a good estimate within a second
+
+
+BATCH_S = 0.0005  # about one station batch's decoding and pumping, with margin
 
 
 @dataclass(frozen=True)
@@ -216,9 +220,13 @@ class StationDriver(DriverBase):
         if not self._queue and not self._clock_samples:
             self._wake.wait(timeout)
         self._wake.clear()
+        follow_loop()  # not preempted for others while it holds the GIL the loop needs
         out: list[Sample] = []
         prefix = f"{self.name}/"
         while self._queue:
+            # a batch (decoded here, then taken by the pump) as one chunk between the
+            # loop's ticks (net_stage_lateness_ratio)
+            courtesy(BATCH_S)
             payload, arrived = self._queue.popleft()
             try:
                 batch = self.decoder.decode(payload)
@@ -243,6 +251,7 @@ class StationDriver(DriverBase):
                 self.bad += int(bad.sum())
                 batch = dataclasses.replace(batch, samples=rows[~bad])
             out.extend(batch.to_samples(prefix, offset))
+            break  # the pump takes this batch before the next courtesy check
         if self._clock_samples:
             with self._lock:
                 out.extend(self._clock_samples)
