@@ -68,6 +68,10 @@ class DynamixelOptions:
     retry_s: float = opt(0.5, min=0.01, doc="probe a stale servo this often")
     pipeline: bool = opt(True, doc="send the next request before decoding the last reply")
 
+    def id_list(self) -> list[int]:
+        """The servo IDs, sorted (``ids`` was checked at load)."""
+        return parse_ids(self.ids)
+
     def check(self, where: Where) -> None:
         if not self.port and not self.serial:
             raise where.key("port").error(

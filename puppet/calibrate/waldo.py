@@ -95,7 +95,7 @@ def zero_waldo(config: Config, device: str, term: Terminal) -> tuple[int, list[J
     if scale is None:
         raise CaptureError(f'device {device}: set model = "…" (not auto) to zero it')
     center, tpr = scale
-    ids = _ids(dev.options.ids)
+    ids = dev.options.id_list()
     joints_cfg = dev.options.joints
     # read raw: every joint with the default calibration, so value = (ticks − centre)·2π/tpr
     raw_dev = replace(dev, options=replace(dev.options, joints={}))
@@ -192,16 +192,3 @@ def joint_edits(results: list[JointResult]) -> dict[int, dict[str, Any]]:
             e["direction"] = r.direction
         out[r.dxl_id] = e
     return out
-
-
-def _ids(spec: Any) -> list[int]:
-    if isinstance(spec, str):
-        ids: list[int] = []
-        for part in spec.replace(" ", "").split(","):
-            if "-" in part:
-                a, b = part.split("-", 1)
-                ids.extend(range(int(a), int(b) + 1))
-            elif part:
-                ids.append(int(part))
-        return sorted(set(ids))
-    return sorted({int(i) for i in spec})

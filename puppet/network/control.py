@@ -32,8 +32,7 @@ from puppet.clock import MONOTONIC, Clock
 from puppet.config.schema import opt
 from puppet.health import HealthState, OutputStatus
 from puppet.network import keys
-from puppet.network.pose import acquire_shared, network_section
-from puppet.network.session import SHARED, NetworkError
+from puppet.network.session import SHARED, NetworkError, acquire_shared, network_section
 from puppet.sink import Event, SinkContext, Tick
 from puppet.threads import name_this_thread
 

@@ -39,7 +39,7 @@ from puppet.errors import PuppetError
 from puppet.health import HealthState, OutputStatus
 from puppet.network import keys
 from puppet.network.section import NetworkSection
-from puppet.network.session import SHARED, NetworkError
+from puppet.network.session import SHARED, NetworkError, acquire_shared, network_section
 from puppet.sink import SinkContext, Tick
 from puppet.take.rigdata import skeleton_to_dict
 from puppet.threads import name_this_thread
@@ -133,18 +133,6 @@ class PoseOptions:
     """``[[outputs]] kind = "pose"`` options."""
 
     queue: int = opt(256, min=1, doc="poses buffered for the sender before drops")
-
-
-def network_section(config: Any) -> NetworkSection | None:
-    section = (getattr(config, "sections", None) or {}).get("network")
-    return section if isinstance(section, NetworkSection) else None
-
-
-def acquire_shared(config: Any) -> Any:
-    """The daemon's shared session, configured from the config when nobody did yet."""
-    if SHARED.section is None:
-        SHARED.configure(network_section(config))
-    return SHARED.acquire()
 
 
 class PoseSink:

@@ -142,3 +142,25 @@ class SharedSession:
 
 
 SHARED = SharedSession()
+
+
+def network_section(config: Any) -> NetworkSection | None:
+    """A built config's ``[network]`` section, if it has one."""
+    section = (getattr(config, "sections", None) or {}).get("network")
+    return section if isinstance(section, NetworkSection) else None
+
+
+def configure_shared(config: Any) -> NetworkSection | None:
+    """Configure :data:`SHARED` from the config when nobody did yet (the daemon does at
+    start; a sink started on its own, in a tool or a test, does it here)."""
+    if SHARED.section is None:
+        section = network_section(config)
+        if section is not None:
+            SHARED.configure(section)
+    return SHARED.section
+
+
+def acquire_shared(config: Any) -> Any:
+    """The shared session, configured from the config when nobody did yet."""
+    configure_shared(config)
+    return SHARED.acquire()

@@ -33,7 +33,7 @@ from puppet.network import keys
 from puppet.network.clock import PING, PONG
 from puppet.network.codec import ENCODING, Encoder
 from puppet.network.section import NetworkSection
-from puppet.network.session import SHARED
+from puppet.network.session import SHARED, configure_shared
 from puppet.sink import SinkContext, Tick
 from puppet.threads import name_this_thread
 from puppet.types import Health, Sample
@@ -101,10 +101,7 @@ class StationOutput:
     # -- sink ---------------------------------------------------------------
 
     def start(self, ctx: SinkContext) -> None:
-        section = ctx.config.sections.get("network") if ctx.config is not None else None
-        if SHARED.section is None and section is not None:
-            SHARED.configure(section)
-        self._section = SHARED.section
+        self._section = configure_shared(ctx.config)
         self._target_names = ctx.target_names
         if self.options.raw:
             ctx.raw_tap(self._on_raw)
