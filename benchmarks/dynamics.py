@@ -80,8 +80,7 @@ def us_per_tick(loop_hz: float, seconds: float, follow_parent: bool = False) -> 
         dyn.restore(q)
         fk.compute(pose)
         t0 = time.perf_counter()
-        dyn.step(t, pose)
-        fk.compute(pose)
+        dyn.step(t, pose)  # its FK included
         times[i] = time.perf_counter() - t0
     return float(np.median(times[n // 10 :]) * 1e6)
 

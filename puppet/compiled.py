@@ -41,6 +41,7 @@ MODULES = (
     "puppet.mapping.smoothing",
     "puppet.mapping.stages",
     "puppet.rig.fk",
+    "puppet.rig.subtree",
     "puppet.maths.rot",
     "puppet.ik.kin",
     "puppet.ik.two_bone",
@@ -51,6 +52,7 @@ MODULES = (
     "puppet.ik.items",
     "puppet.ik.schedule",
     "puppet.ik.stage",
+    "puppet.dynamics.kernel",
 )
 
 PURE_ENV = "PUPPET_PURE"  # "1": run every module in MODULES from its source

@@ -178,9 +178,8 @@ class Pipeline:
             self.dynamics.restore(q)
         self.skeleton.clamp(q)
         self.fk.compute(self.pose)
-        if self.dynamics is not None:  # secondary motion on the animated pose, then FK again
+        if self.dynamics is not None:  # secondary motion on the animated pose (and its FK)
             self.dynamics.step(now, self.pose)
-            self.fk.compute(self.pose)
         t3 = time.perf_counter()
         self.times.mapping, self.times.ik, self.times.fk = t1 - t0, t2 - t1, t3 - t2
         tick = self.tick

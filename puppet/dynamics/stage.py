@@ -3,7 +3,13 @@
 The pipeline calls :meth:`DynamicsStage.restore` before its limits and FK
 (so FK sees the animated pose), then :meth:`DynamicsStage.step` on the
 animated world matrices; ``step`` writes the chain joints' rotations into
-``q``, within their limits, and the pipeline runs FK again.
+``q``, within their limits, and the world matrices of the chains' subtrees.
+
+Two paths do this: numpy over all chains at once (:mod:`puppet.dynamics.sim`,
+then FK of the whole rig), and plain floats one particle at a time
+(:mod:`puppet.dynamics.kernel`, then FK of the chains' subtrees,
+:mod:`puppet.rig.subtree`). The plain path runs when the build compiled it,
+the numpy one from source, where it is the faster.
 
 Each swinging joint gets the world rotation that turns its animated bone onto
 the simulated one by the shortest arc (the animated twist is kept); ball joints
@@ -14,13 +20,18 @@ axis.
 from __future__ import annotations
 
 import itertools
+import struct
 
 import numpy as np
 
+from puppet import compiled
+from puppet.dynamics import kernel
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
+from puppet.dynamics.kernel import ChainKernel
 from puppet.dynamics.sim import ChainParams, SpringChains, any_of, clip
-from puppet.rig import Pose, Skeleton
+from puppet.rig import ForwardKinematics, Pose, Skeleton
 from puppet.rig.skeleton import JointKind
+from puppet.rig.subtree import Frame, Frames, SubtreeFK
 
 _ORDER = {o: tuple("xyz".index(a) for a in o) for o in ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")}
 
@@ -38,6 +49,8 @@ class _Group:
         self.roots: list[int] = []
         self.root_parents: list[int] = []
         pos = skeleton.offsets
+        self.paths: list[list[int]] = []
+        self.hits: list[list[int]] = []
         for c, spec in enumerate(chains):
             path = skeleton.chain(spec.root, spec.tip)
             hits = []
@@ -45,6 +58,8 @@ class _Group:
                 if col not in colliders:
                     colliders.append(col)
                 hits.append(colliders.index(col))
+            self.paths.append(path)
+            self.hits.append(hits)
             lengths = tuple(float(np.linalg.norm(pos[j])) for j in path[1:])
             params.append(
                 ChainParams(
@@ -66,6 +81,8 @@ class _Group:
                 rot_j.append(j)
                 child_j.append(child)
                 slot.append((c, n))
+        self.params = params
+        self.colliders = colliders
         self.sim = SpringChains(params, [c.radius for c in colliders], chains[0].substep_hz)
         n_chains, width = len(chains), self.sim.lengths.shape[1]
         self.rot_j = np.array(rot_j, dtype=np.intp)
@@ -91,10 +108,14 @@ class _Group:
 
 
 class DynamicsStage:
-    """All ``[[dynamics]]`` chains of a rig; see the module docstring."""
+    """All ``[[dynamics]]`` chains of a rig; see the module docstring. ``plain`` picks
+    the path (default: the plain one where it is compiled)."""
 
-    def __init__(self, section: DynamicsSection, skeleton: Skeleton) -> None:
+    def __init__(
+        self, section: DynamicsSection, skeleton: Skeleton, plain: bool | None = None
+    ) -> None:
         self.skeleton = skeleton
+        self.fk = ForwardKinematics(skeleton)
         by_rate: dict[float, list[ChainSpec]] = {}
         for spec in section.chains:
             by_rate.setdefault(spec.substep_hz, []).append(spec)
@@ -129,6 +150,36 @@ class DynamicsStage:
             )
             axes = skeleton.dof_axis[np.array(hinge_q, dtype=np.intp)]
             self._hinge.append((np.array(hinge_b, dtype=np.intp), np.array(hinge_q), axes))
+        self.plain = compiled.is_compiled(kernel) if plain is None else plain
+        if self.plain:
+            self._plain_path()
+
+    def _plain_path(self) -> None:
+        """The kernels, the subtree FK and the gathers between them and the pose."""
+        sk = self.skeleton
+        self._inputs = Frames()  # the world matrices above the chains' subtrees
+        self.subtree = SubtreeFK(sk, [r for g in self.groups for r in g.roots], self._inputs)
+        inside = set(self.subtree.joints)
+
+        def frame_of(joint: int) -> Frame:
+            return self.subtree.frame(joint) if joint in inside else self._inputs.frame(joint)
+
+        self.kernels = [
+            ChainKernel(frame_of, sk, g.params, g.paths, g.hits,
+                        [(sk.index[c.joint], c.radius, c.offset, c.end) for c in g.colliders],
+                        g.sim.hz)
+            for g in self.groups
+        ]  # fmt: skip
+        rows = np.arange(12)  # a 4×4 matrix's first three rows
+        self._in_rows = 16 * np.array(self._inputs.joints, dtype=np.intp)[:, None] + rows
+        self._in_rows = self._in_rows.reshape(-1)
+        joints = np.array(self.subtree.joints, dtype=np.intp)
+        self._out_rows = (16 * joints[:, None] + rows).reshape(-1)
+        # struct packs a list of floats into memory faster than numpy converts one
+        self._pack = struct.Struct(f"{len(self._out_rows)}d")
+        self._pack_q = struct.Struct(f"{sk.n_dofs}d")
+        self._out = bytearray(self._pack.size)
+        self._out_q = bytearray(self._pack_q.size)
 
     def restore(self, q: np.ndarray) -> None:
         """Put the animated values back into the chain dofs that nothing wrote this tick.
@@ -142,7 +193,29 @@ class DynamicsStage:
         q[self.dofs] = self._animated
 
     def step(self, now: float, pose: Pose) -> None:
-        """Advance the chains to ``now`` from the animated ``pose.world``; write ``pose.q``."""
+        """Advance the chains to ``now`` from the animated ``pose.world``; write ``pose.q``
+        and the world matrices of the chains' subtrees."""
+        if self.plain:
+            self._step_plain(now, pose)
+        else:
+            self._step_numpy(now, pose)
+            self.fk.compute(pose)
+
+    def _step_plain(self, now: float, pose: Pose) -> None:
+        world = pose.world.reshape(-1)
+        self._inputs.read(world.take(self._in_rows).tolist())
+        q: list[float] = pose.q.tolist()
+        self.subtree.compute(q)  # the animated pose
+        for k in self.kernels:
+            k.step(now, q)
+        self.subtree.compute(q)  # the simulated one
+        self._pack_q.pack_into(self._out_q, 0, *q)
+        pose.q[:] = np.frombuffer(self._out_q)
+        self._written = pose.q[self.dofs]
+        self._pack.pack_into(self._out, 0, *self.subtree.write())
+        world[self._out_rows] = np.frombuffer(self._out)
+
+    def _step_numpy(self, now: float, pose: Pose) -> None:
         world = pose.world
         q = pose.q
         for gi, g in enumerate(self.groups):

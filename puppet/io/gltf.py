@@ -110,11 +110,13 @@ def build_gltf(skeleton: Skeleton, times: Array, q: Array, name: str = "take") -
     doc.buffers = [g.Buffer(byteLength=0)]
     blob = _Blob(doc)
     fk = ForwardKinematics(skeleton)
+    n = skeleton.n_joints
     rest = Pose(skeleton)
     fk.compute(rest)
-    n = skeleton.n_joints
+    local = np.tile(np.eye(4), (n, 1, 1))
+    fk.local(rest.q, local)
     for j in range(n):
-        m = rest.local[j]
+        m = local[j]
         r = quat.to_xyzw(quat.from_matrix(m[:3, :3]))
         doc.nodes.append(
             g.Node(

@@ -211,12 +211,11 @@ class ForwardKinematics:
             flat += terms[t]
 
     def compute(self, pose: Pose) -> None:
-        """FK: ``pose.q`` → ``pose.local`` and ``pose.world``."""
+        """FK: ``pose.q`` → ``pose.world``."""
         ext = self._ext
         n = len(ext) - 1
         q = pose.q
         self._local(q, ext[:n].reshape(n, 16))
-        np.copyto(pose.local, ext[:n])
         jumps = self._jumps
         if not jumps:  # roots only
             np.copyto(pose.world, ext[:n])

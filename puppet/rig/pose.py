@@ -14,7 +14,6 @@ class Pose:
         self.skeleton = skeleton
         self.q = skeleton.rest_q.copy()
         self.world = np.tile(np.eye(4), (skeleton.n_joints, 1, 1))
-        self.local = np.tile(np.eye(4), (skeleton.n_joints, 1, 1))
 
     def reset(self) -> None:
         np.copyto(self.q, self.skeleton.rest_q)

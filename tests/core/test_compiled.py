@@ -79,6 +79,48 @@ def test_compiled_ticks_equal_the_source() -> None:
         np.testing.assert_allclose(ours[key], source[key], rtol=0, atol=1e-12)
 
 
+# The benchmark's spring chains (4 × 10 bones, 10 colliders; then as VRM spring bones) on
+# the plain-float path for 300 ticks at 250 Hz, printing the last pose of each.
+DYNAMICS_TICKS = """
+import json, math
+from puppet.benchmarks.dynamics import rig
+from puppet import compiled
+from puppet.dynamics import kernel
+from puppet.dynamics.stage import DynamicsStage
+from puppet.rig import ForwardKinematics, Pose
+out = {"compiled": compiled.is_compiled(kernel)}
+for follow in (False, True):
+    sk, section = rig(follow)
+    dyn, pose, fk = DynamicsStage(section, sk, plain=True), Pose(sk), ForwardKinematics(sk)
+    ry, tx = sk.dof_index["root.y"], sk.dof_index["root.tx"]
+    for i in range(300):
+        t = i / 250
+        pose.q[ry], pose.q[tx] = 0.8 * math.sin(2 * math.pi * t), 0.1 * math.sin(3 * t)
+        dyn.restore(pose.q)
+        fk.compute(pose)
+        dyn.step(t, pose)
+    out[str(follow)] = pose.world.ravel().tolist() + pose.q.tolist()
+print(json.dumps(out))
+"""
+
+
+def test_compiled_spring_chains_move_bit_for_bit_as_the_source() -> None:
+    # Chaotic chains amplify any rounding difference, so equality here means the compiled
+    # kernel runs the very same float operations as its source.
+    require_compiled()
+    runs = []
+    for pure in (False, True):
+        env = {**os.environ, compiled.PURE_ENV: "1" if pure else "0"}
+        out = subprocess.run(
+            [sys.executable, "-c", DYNAMICS_TICKS], env=env, cwd=ROOT, capture_output=True,
+            text=True, check=True, timeout=120,
+        )  # fmt: skip
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    ours, source = runs
+    assert ours["compiled"] and not source["compiled"]
+    assert ours["False"] == source["False"] and ours["True"] == source["True"]
+
+
 def test_a_source_edited_since_the_build_is_stale_whatever_its_mtime(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

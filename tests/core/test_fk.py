@@ -11,6 +11,7 @@ from hypothesis.extra.numpy import arrays
 
 from puppet.config import load
 from puppet.rig import ForwardKinematics, JointKind, JointSpec, Pose, Skeleton
+from puppet.rig.subtree import Frames, SubtreeFK
 
 DEMO = load().skeleton()
 
@@ -176,7 +177,9 @@ def test_fk_matches_joint_by_joint_composition(sk: Skeleton, seed: int) -> None:
     assert np.allclose(pose.world, expected, atol=1e-9)
     local = np.tile(np.eye(4), (sk.n_joints, 1, 1))
     fk.local(q, local)
-    assert np.allclose(pose.local, local, atol=1e-12)
+    parents = np.where(sk.parents < 0, np.arange(sk.n_joints), sk.parents)
+    composed = np.where((sk.parents < 0)[:, None, None], local, pose.world[parents] @ local)
+    assert np.allclose(pose.world, composed, atol=1e-9)
     wide = np.zeros((sk.n_joints, 4, 8))  # a strided destination gets the same matrices
     fk.local(q, wide[:, :, 2:6])
     assert np.array_equal(wide[:, :, 2:6], local) and not wide[:, :, :2].any()
@@ -195,3 +198,33 @@ def test_jump_tables_reach_every_ancestor() -> None:
     assert list(tables[0]) == [10, 0, 1, 2, 3, 4, 5, 6, 7, 0]
     assert list(tables[1]) == [10, 10, 0, 1, 2, 3, 4, 5, 6, 10]
     assert jump_tables(np.array([-1, -1])) == []
+
+
+@given(random_trees(), st.integers(0, 2**32 - 1), st.data())
+@settings(max_examples=60, deadline=None)
+def test_subtree_fk_matches_the_whole_pass(sk: Skeleton, seed: int, data: st.DataObject) -> None:
+    # The plain-float FK of some subtrees (the dynamics stage's) against ForwardKinematics.
+    q = np.random.default_rng(seed).uniform(-3, 3, sk.n_dofs)
+    pose = Pose(sk)
+    pose.q[:] = q
+    ForwardKinematics(sk).compute(pose)
+    roots = data.draw(st.lists(st.integers(0, sk.n_joints - 1), min_size=1, max_size=3))
+    inputs = Frames()
+    subtree = SubtreeFK(sk, roots, inputs)
+    rows = pose.world[:, :3, :].reshape(len(pose.world), 12)
+    inputs.read(rows[inputs.joints].reshape(-1).tolist())
+    subtree.compute(q.tolist())
+    below = {j for j in range(sk.n_joints) if any(r in _ancestors(sk, j) for r in roots)}
+    assert subtree.joints == sorted(below)
+    got = np.array(subtree.write()).reshape(-1, 12)
+    assert np.allclose(got, rows[subtree.joints], atol=1e-9)
+    assert all(j not in below for j in inputs.joints)
+
+
+def _ancestors(sk: Skeleton, j: int) -> set[int]:
+    """j and every joint above it."""
+    out = {j}
+    while sk.parents[j] >= 0:
+        j = int(sk.parents[j])
+        out.add(j)
+    return out

@@ -1,6 +1,5 @@
-"""The restructured spring chains (one matmul a sub-step, capsule tests component first)
-move like the plain reference written term by term, and the stage's component-first
-rotation helpers equal their definitions."""
+"""The numpy stage's component-first rotation helpers equal their definitions (its chains
+are checked against the plain-float path in test_dynamics_kernel.py)."""
 
 from __future__ import annotations
 
@@ -9,9 +8,7 @@ import math
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference_sim import ReferenceChains
 
-from puppet.dynamics.sim import ChainParams, SpringChains
 from puppet.dynamics.stage import _euler, _shortest_arc
 
 _ORDERS = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
@@ -23,56 +20,6 @@ def _axis_matrix(axis: int, angle: float) -> np.ndarray:
     m = np.eye(3)
     m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
     return m
-
-
-@settings(max_examples=40, deadline=None)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    n_chains=st.integers(1, 4),
-    n_colliders=st.integers(0, 4),
-    loop_hz=st.sampled_from([250.0, 333.0, 1000.0]),
-    ground=st.booleans(),
-    follow=st.sampled_from(["none", "some", "all"]),
-)
-def test_fast_chains_equal_the_reference(
-    seed: int, n_chains: int, n_colliders: int, loop_hz: float, ground: bool, follow: str
-) -> None:
-    rng = np.random.default_rng(seed)
-    chains = []
-    for _ in range(n_chains):
-        n = int(rng.integers(1, 6))
-        mass = float(rng.uniform(0.02, 0.2))
-        chains.append(
-            ChainParams(
-                tuple(float(v) for v in rng.uniform(0.03, 0.1, n)),
-                stiffness=float(rng.uniform(0.0, 30.0)),
-                drag=float(rng.uniform(0.0, 0.5)),
-                mass=mass,
-                gravity=(0.0, -float(rng.uniform(0.0, 9.81)), 0.0),
-                radius=0.02,
-                ground=0.8 if ground else None,
-                colliders=tuple(int(k) for k in np.flatnonzero(rng.random(n_colliders) < 0.7)),
-                follow_parent=follow == "all" or (follow == "some" and bool(rng.random() < 0.5)),
-            )
-        )
-    radii = [float(r) for r in rng.uniform(0.02, 0.08, n_colliders)]
-    fast = SpringChains(chains, radii, 1000.0)
-    ref = ReferenceChains(chains, radii, 1000.0)
-    width = max(len(p.lengths) for p in chains)
-    base = rng.normal(0.0, 0.05, (n_chains, width, 3))
-    for i, p in enumerate(chains):
-        base[i, len(p.lengths) :] = 0.0
-    centres = rng.uniform(-0.15, 0.15, (n_colliders, 2, 3)) + np.array([0.0, 0.9, 0.0])
-    for tick in range(25):
-        t = tick / loop_hz
-        anchor = np.array([[0.1 * math.sin(9.0 * t + c), 1.0, 0.0] for c in range(n_chains)])
-        bones = base * (1.0 + 0.3 * math.sin(7.0 * t))
-        capsules = centres + 0.05 * math.sin(5.0 * t)
-        fast.advance(t, anchor, bones, capsules)
-        ref.advance(t, anchor, bones, capsules)
-        assert fast.steps == ref.steps
-        assert np.allclose(fast.x, ref.x, rtol=0.0, atol=1e-9)
-        assert np.allclose(fast.x_prev, ref.x_prev, rtol=0.0, atol=1e-9)
 
 
 @settings(max_examples=50, deadline=None)
