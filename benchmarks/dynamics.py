@@ -1,6 +1,6 @@
 """Secondary-motion benchmark: 40 spring joints and 10 colliders.
 
-Keys (``puppet bench dynamics --json``):
+Keys (``puppet bench dynamics --json``; targets in ``benchmarks/dynamics_targets.json``):
 
 * ``dynamics_us_per_tick`` — one loop tick of the dynamics stage at 250 Hz
   (the demo's rate: 4 sub-steps at 1 kHz), the FK pass it adds included: four
@@ -13,6 +13,11 @@ Keys (``puppet bench dynamics --json``):
   spring bones are read (``follow_parent``: each bone's pull turned by its
   parent, tails placed head first, one bone at a time; 240 Hz sub-steps, one
   a tick).
+* ``dynamics_compiled`` — 1 when the stage ran its plain-float path compiled (the
+  ``PUPPET_COMPILE=1`` build, ``puppet/dynamics/kernel.py``), 0 when it ran the numpy
+  path from source (the pure build). The target is the compiled build's; when
+  compiled, ``dynamics_us_per_tick_pure`` is the same tick in a child process on the
+  pure build (``PUPPET_PURE=1``), and ``dynamics_compiled_speedup`` pure / compiled.
 * ``dynamics_python_ref_us`` — ``core``'s fixed pure-Python workload timed in
   this run (the lower of before and after), and ``dynamics_tick_per_ref`` —
   ``dynamics_us_per_tick`` divided by it: comparable across runs on a machine
@@ -85,13 +90,42 @@ def us_per_tick(loop_hz: float, seconds: float, follow_parent: bool = False) -> 
     return float(np.median(times[n // 10 :]) * 1e6)
 
 
+def pure_us_per_tick(seconds: float) -> float | None:
+    """:func:`us_per_tick` at 250 Hz in a child process on the pure build; None when
+    this process runs the pure build itself."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from puppet import compiled
+    from puppet.dynamics import kernel
+
+    if not compiled.is_compiled(kernel):
+        return None
+    code = f"from benchmarks.dynamics import us_per_tick as u; print(u(250.0, {seconds}))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env={**os.environ, compiled.PURE_ENV: "1"},
+        capture_output=True, text=True, check=True, cwd=Path(__file__).resolve().parents[1],
+    )  # fmt: skip
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def run(quick: bool = False) -> dict[str, float | int]:
+    from puppet import compiled
+    from puppet.dynamics import kernel
+
     seconds = 1.0 if quick else 4.0
     ref = python_reference_us()
     tick_250 = us_per_tick(250.0, seconds)
     tick_1k = us_per_tick(1000.0, seconds / 2)
     tick_vrm = us_per_tick(250.0, seconds / 2, follow_parent=True)
+    pure = pure_us_per_tick(seconds / 2)
     ref = min(ref, python_reference_us())
+    extra: dict[str, float | int] = {"dynamics_compiled": int(compiled.is_compiled(kernel))}
+    if pure is not None:
+        extra["dynamics_us_per_tick_pure"] = round(pure, 1)
+        extra["dynamics_compiled_speedup"] = round(pure / tick_250, 2)
     return {
         "dynamics_us_per_tick": round(tick_250, 1),
         "dynamics_us_per_tick_1khz": round(tick_1k, 1),
@@ -101,6 +135,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
         "dynamics_colliders": COLLIDERS,
         "dynamics_python_ref_us": round(ref, 2),
         "dynamics_tick_per_ref": round(tick_250 / ref, 3),
+        **extra,
     }
 
 
