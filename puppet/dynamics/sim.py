@@ -31,8 +31,11 @@ loop tick and are interpolated linearly across the sub-steps in between, so a
 250 Hz and a 1 kHz loop drive the same motion. The state is a pure function of
 the tick times and inputs: no clock is read here.
 
+This is the pure build's path; the compiled build runs the same model in plain
+floats (:mod:`puppet.dynamics.kernel`), tested equal to this one.
+
 At these sizes a sub-step's cost is the number of numpy calls, not their
-arithmetic (this serves ``dynamics_us_per_tick``): steps 1 and the predicted
+arithmetic (this serves the pure build's ``dynamics_us_per_tick``): steps 1 and the predicted
 bone vectors of 2 are one linear map of the state, so they are one batched
 matmul with a matrix built at construction; the state (both particle
 generations, the bones, gravity, the anchor) lives in one buffer that matrix
