@@ -11,6 +11,8 @@ is improved globally by iterative key removal: a key goes where re-fitting
 the segments around it together keeps every sample within the bound.
 A two-sample segment always fits (its end value is the sample), so the bound
 holds by construction: every fit is checked on the samples, never assumed.
+Removal is one loop for single and grouped channels; a bound object says what
+tolerance a re-fit aims at and whether its errors (on the keys' curve) are kept.
 A channel within the tolerance of one value keeps a single key. Tangents are
 fitted per segment, so a key's in and out tangents may differ (broken
 tangents, as glTF ``CUBICSPLINE`` and editors store them).
@@ -21,6 +23,7 @@ joint's three Euler dofs against its rotation angle).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,19 +123,20 @@ def _fit(
 
 
 def _span_fit(
-    t: Array, y: Array, knots: list[int], free_first: bool, free_last: bool, p: Array, tol: Array
-) -> tuple[Array, Array, Array, float]:
+    t: Array, y: Array, knots: list[int], p: Array, tol: Array
+) -> tuple[Array, Array, Array, Array]:
     """Re-fit consecutive segments between ``knots`` (sample indices) together.
 
     Every value between the ends and every tangent is free; an end value is
     free when it is the channel's own end, else held at ``p`` (it is shared
-    with the segment beyond). Returns (values, out tangents, in tangents, worst
-    excess) at the knots; a knot's in tangent at the first and out tangent at
-    the last are not part of the span (returned as 0).
+    with the segment beyond). ``tol`` is the bound on the span's samples.
+    Returns (values, out tangents, in tangents) at the knots and the errors of
+    their Hermite curve on the span's samples; a knot's in tangent at the first
+    and out tangent at the last are not part of the span (returned as 0).
     """
     a, z = knots[0], knots[-1]
     n_seg = len(knots) - 1
-    free = [free_first] + [True] * (len(knots) - 2) + [free_last]
+    free = [a == 0] + [True] * (len(knots) - 2) + [z == len(t) - 1]
     col_of_value = {}
     cols = 0
     for k, f in enumerate(free):
@@ -159,45 +163,108 @@ def _span_fit(
                 r[idx] -= hk * p[k]
         basis[idx, tan0 + 2 * s] = (u3 - 2 * u2 + u) * h
         basis[idx, tan0 + 2 * s + 1] = (u3 - u2) * h
-    sol, err = _solve(basis, r, tol[a : z + 1])
+    sol, _ = _solve(basis, r, tol)
     values = np.array([sol[col_of_value[k]] if free[k] else p[k] for k in range(len(knots))])
     outs = np.zeros(len(knots))
     ins = np.zeros(len(knots))
     outs[:-1] = sol[tan0::2]
     ins[1:] = sol[tan0 + 1 :: 2]
-    return values, outs, ins, err
+    return values, outs, ins, Hermite(t[knots], values, outs, ins)(t[a : z + 1]) - y[a : z + 1]
 
 
-def _remove_keys(t: Array, y: Array, tol: Array, keys: Keys) -> Keys:
-    """Iterative key removal: drop a key where re-fitting its neighbourhood
-    (two segments each side, merged at the key) keeps every sample in bounds."""
-    kt = [int(i) for i in np.searchsorted(t, keys.times)]
-    kv, ki, ko = list(keys.values), list(keys.in_tangents), list(keys.out_tangents)
-    last = len(t) - 1
+@dataclass(frozen=True)
+class _Tolerance:
+    """What a re-fit must keep: every sample of the channel within its tolerance."""
+
+    tolerance: Array
+
+    def tol(self, a: int, z: int) -> Array:
+        """The per-sample tolerance to re-fit samples ``a..z`` within."""
+        return self.tolerance[a : z + 1]
+
+    def accept(self, a: int, z: int, e: Array) -> bool:
+        """Whether a re-fit's errors ``e`` (curve − samples on ``a..z``) are within the
+        bound; accepted errors are the channel's from then on."""
+        return float(np.max(np.abs(e) - self.tolerance[a : z + 1])) <= 0.0
+
+
+@dataclass(frozen=True)
+class _Share(_Tolerance):
+    """Channel ``c`` of a group: the combined error ``|metric_i · err_i|`` within the
+    tolerance at every sample, given the channels' errors ``err`` (kept up to date)."""
+
+    metric: Array
+    err: Array
+    c: int
+
+    def _others(self, a: int, z: int) -> tuple[Array, Array]:
+        """The other channels' part of the combined error, and this channel's direction."""
+        col = self.metric[a : z + 1, :, self.c]
+        e = self.err[a : z + 1]
+        return np.einsum("nij,nj->ni", self.metric[a : z + 1], e) - col * e[:, self.c, None], col
+
+    def tol(self, a: int, z: int) -> Array:
+        # What the others leave of the budget, linearised per sample as the room
+        # along this channel's direction; accept() checks the re-fit exactly.
+        return _room(*self._others(a, z), self.tolerance[a : z + 1])
+
+    def accept(self, a: int, z: int, e: Array) -> bool:
+        others, col = self._others(a, z)
+        total = np.linalg.norm(others + col * e[:, None], axis=1)
+        if float(np.max(total - self.tolerance[a : z + 1])) > 0.0:
+            return False
+        self.err[a : z + 1, self.c] = e
+        return True
+
+
+def _room(others: Array, col: Array, tol: Array) -> Array:
+    """Per sample: the largest |e| with ``|others + col·e| ≤ tol`` for both signs of e.
+
+    ``|o + c e|² = |o|² + 2 e o·c + e²|c|²``; the worse sign gives
+    ``e = (sqrt((o·c)² + |c|²(tol² - |o|²)) - |o·c|) / |c|²`` (0 when out of room).
+    """
+    oc = np.abs(np.sum(others * col, axis=1))
+    cc = np.maximum(np.sum(col * col, axis=1), 1e-300)
+    disc = oc * oc + cc * (tol * tol - np.sum(others * others, axis=1))
+    return np.asarray(np.maximum((np.sqrt(np.maximum(disc, 0.0)) - oc) / cc, 0.0))
+
+
+def _remove_keys(
+    t: Array, ys: Sequence[Array], keys: list[Keys], bounds: Sequence[_Tolerance]
+) -> list[Keys]:
+    """Iterative key removal with re-fit: channel ``c`` (samples ``ys[c]``) within ``bounds[c]``.
+
+    The channels take turns, one pass each, so none of a group takes the whole
+    budget first; a channel is done when a pass removes nothing.
+    """
+    out, live = list(keys), list(range(len(keys)))
     for _ in range(REMOVAL_PASSES):
-        removed = False
-        j = 1
-        while j < len(kt) - 1:
-            lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
-            span = [k for k in range(lo, hi + 1) if k != j]
-            knots = [kt[k] for k in span]
-            p = np.array([kv[k] for k in span])
-            v, o, i_, err = _span_fit(
-                t, y, knots, knots[0] == 0 and kt[0] == 0, knots[-1] == last, p, tol
-            )
-            if err <= 0.0:
-                for m, k in enumerate(span):
-                    kv[k] = float(v[m])
-                    if m < len(span) - 1:
-                        ko[k] = float(o[m])
-                    if m > 0:
-                        ki[k] = float(i_[m])
-                del kt[j], kv[j], ki[j], ko[j]
-                removed = True
-            else:
-                j += 1
-        if not removed:
-            break
+        before = [len(k) for k in out]
+        for c in live:
+            out[c] = _removal_pass(t, ys[c], out[c], bounds[c])
+        live = [c for c in live if len(out[c]) < before[c]]
+    return out
+
+
+def _removal_pass(t: Array, y: Array, keys: Keys, bound: _Tolerance) -> Keys:
+    """One pass over the keys: drop a key where re-fitting its neighbourhood (two
+    segments each side, merged at the key) stays within ``bound``."""
+    kt: list[int] = np.searchsorted(t, keys.times).tolist()
+    kv, ki, ko = keys.values.tolist(), keys.in_tangents.tolist(), keys.out_tangents.tolist()
+    j = 1
+    while j < len(kt) - 1:
+        lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
+        knots = kt[lo:j] + kt[j + 1 : hi + 1]
+        a, z = knots[0], knots[-1]
+        p = np.array(kv[lo:j] + kv[j + 1 : hi + 1])
+        v, o, i_, e = _span_fit(t, y, knots, p, bound.tol(a, z))
+        if bound.accept(a, z, e):
+            del kt[j], kv[j], ki[j], ko[j]  # the span's keys are now lo..hi-1
+            kv[lo:hi] = v.tolist()
+            ko[lo : hi - 1] = o[:-1].tolist()
+            ki[lo + 1 : hi] = i_[1:].tolist()
+        else:
+            j += 1
     return Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko))
 
 
@@ -264,7 +331,7 @@ def reduce_channel(
         a = best
     outs.append(0.0)
     keys = Keys(t[np.array(key_t)], np.array(key_v), np.array(ins), np.array(outs))
-    return _remove_keys(t, y, tol, keys) if thin and len(keys) > 2 else keys
+    return _remove_keys(t, [y], [keys], [_Tolerance(tol)])[0] if thin and len(keys) > 2 else keys
 
 
 @dataclass(frozen=True)
@@ -346,95 +413,6 @@ def reduce_group(
         reach = np.linalg.norm(mt, axis=1).sum(axis=1)
         even = tol / np.maximum(reach, 1e-300)
         out = [reduce_channel(t, y[:, c], even, thin=False) for c in range(k)]
-    return _thin_group(t, y, tol, mt, out)
-
-
-def _thin_group(t: Array, y: Array, tol: Array, metric: Array, keys: list[Keys]) -> list[Keys]:
-    """Drop keys where a local re-fit keeps the combined error in bounds.
-
-    The channels take turns, one pass each, so none takes the whole budget first.
-    """
-    err = np.column_stack([k.curve()(t) for k in keys]) - y
-    state = [
-        (
-            [int(i) for i in np.searchsorted(t, k.times)],
-            list(k.values),
-            list(k.in_tangents),
-            list(k.out_tangents),
-        )
-        for k in keys
-    ]
-    live = set(range(len(keys)))
-    for _ in range(REMOVAL_PASSES):
-        for c in sorted(live):
-            if not _thin_pass(t, y, tol, metric, err, c, *state[c]):
-                live.discard(c)
-        if not live:
-            break
-    return [
-        Keys(t[np.array(kt)], np.array(kv), np.array(ki), np.array(ko)) for kt, kv, ki, ko in state
-    ]
-
-
-def _thin_pass(
-    t: Array,
-    y: Array,
-    tol: Array,
-    metric: Array,
-    err: Array,
-    c: int,
-    kt: list[int],
-    kv: list[float],
-    ki: list[float],
-    ko: list[float],
-) -> bool:
-    """One removal pass over channel ``c``'s keys (edited in place); whether any went."""
-    last = len(t) - 1
-    removed = False
-    j = 1
-    while j < len(kt) - 1:
-        lo, hi = max(j - 2, 0), min(j + 2, len(kt) - 1)
-        span = [s for s in range(lo, hi + 1) if s != j]
-        knots = [kt[s] for s in span]
-        p = np.array([kv[s] for s in span])
-        a, z = knots[0], knots[-1]
-        # The channel's own bound: what the others leave of the budget (linearised
-        # per sample as the room along this channel's direction).
-        col = metric[a : z + 1, :, c]
-        others = (
-            np.einsum("nij,nj->ni", metric[a : z + 1], err[a : z + 1])
-            - col * err[a : z + 1, c : c + 1]
-        )
-        local_tol = np.zeros(len(t))
-        local_tol[a : z + 1] = _room(others, col, tol[a : z + 1])
-        v, o, i_, _ = _span_fit(t, y[:, c], knots, knots[0] == 0, knots[-1] == last, p, local_tol)
-        trial = Keys(
-            t[np.array(knots)], v, np.concatenate([[0.0], i_[1:]]), np.concatenate([o[:-1], [0.0]])
-        )
-        e_c = trial.curve()(t[a : z + 1]) - y[a : z + 1, c]
-        total = np.linalg.norm(others + col * e_c[:, None], axis=1)
-        if float(np.max(total - tol[a : z + 1])) <= 0.0:
-            for m_, s in enumerate(span):
-                kv[s] = float(v[m_])
-                if m_ < len(span) - 1:
-                    ko[s] = float(o[m_])
-                if m_ > 0:
-                    ki[s] = float(i_[m_])
-            del kt[j], kv[j], ki[j], ko[j]
-            err[a : z + 1, c] = e_c
-            removed = True
-        else:
-            j += 1
-    return removed
-
-
-def _room(others: Array, col: Array, tol: Array) -> Array:
-    """Per sample: the largest |e| with ``|others + col·e| ≤ tol`` for both signs of e.
-
-    ``|o + c e|² = |o|² + 2 e o·c + e²|c|²``; the worse sign gives
-    ``e = (sqrt((o·c)² + |c|²(tol² - |o|²)) - |o·c|) / |c|²`` (0 when out of room).
-    """
-    oc = np.abs(np.sum(others * col, axis=1))
-    cc = np.maximum(np.sum(col * col, axis=1), 1e-300)
-    disc = oc * oc + cc * (tol * tol - np.sum(others * others, axis=1))
-    return np.asarray(np.maximum((np.sqrt(np.maximum(disc, 0.0)) - oc) / cc, 0.0))
+    err = np.column_stack([kc.curve()(t) for kc in out]) - y
+    bounds = [_Share(tol, mt, err, c) for c in range(k)]
+    return _remove_keys(t, list(y.T), out, bounds)
