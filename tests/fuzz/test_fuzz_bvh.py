@@ -10,6 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from fuzz_budget import cases
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -28,7 +29,7 @@ from puppet.io.bvh import (
 CASE_CPU_S = 1.0
 ROT = ["Xrotation", "Yrotation", "Zrotation"]
 POS = ["Xposition", "Yposition", "Zposition"]
-FUZZ = settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=cases(300), suppress_health_check=[HealthCheck.too_slow])
 
 finite = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False)
 

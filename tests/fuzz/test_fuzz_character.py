@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+from fuzz_budget import cases
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -73,7 +74,9 @@ VRM0 = {
     },
 }
 URDF = (Path(__file__).resolve().parent.parent / "data" / "characters" / "nodder.urdf").read_text()
-FUZZ = settings(max_examples=150, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=cases(150), deadline=1000, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 DOC0 = {**DOC, "extensions": {"VRM": VRM0}}

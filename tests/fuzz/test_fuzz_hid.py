@@ -13,6 +13,7 @@ from __future__ import annotations
 import random
 import time
 
+from fuzz_budget import cases
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -120,7 +121,7 @@ def _run(raw: bytes, reports: list[bytes]) -> None:
 
 
 _REPORTS = st.lists(st.binary(max_size=64), max_size=3)
-_FAST = settings(max_examples=1000, suppress_health_check=[HealthCheck.too_slow])
+_FAST = settings(max_examples=cases(1000), suppress_health_check=[HealthCheck.too_slow])
 
 
 @_FAST
@@ -129,7 +130,9 @@ def test_item_soup(raw: bytes, reports: list[bytes]) -> None:
     _run(raw, reports)
 
 
-@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=cases(60), suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]
+)
 @given(_wide(), _REPORTS)
 def test_many_reports_and_wide_fields(raw: bytes, reports: list[bytes]) -> None:
     _run(raw, reports)
@@ -141,7 +144,7 @@ def test_random_bytes(raw: bytes, reports: list[bytes]) -> None:
     _run(raw, reports)
 
 
-@settings(max_examples=500)
+@settings(max_examples=cases(500))
 @given(st.integers(0, len(DS4)), st.binary(min_size=1, max_size=8), st.binary(max_size=70))
 def test_bit_damage_to_a_real_descriptor(at: int, patch: bytes, report: bytes) -> None:
     _run(DS4[:at] + patch + DS4[at + len(patch) :], [report, b"\x01" + report])

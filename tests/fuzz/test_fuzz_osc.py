@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import struct
 
+from fuzz_budget import cases
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
@@ -108,7 +109,7 @@ def _through_drivers(data: bytes) -> None:
         assert math.isfinite(s.value) or s.channel.startswith("osc/")  # OSC passes floats on
 
 
-@settings(max_examples=600)
+@settings(max_examples=cases(600))
 @given(damaged())
 @example(b"")
 @example(b"#bundle\x00")
@@ -121,13 +122,13 @@ def test_damaged_datagrams_raise_only_our_error(data: bytes) -> None:
     _through_drivers(data)
 
 
-@settings(max_examples=300)
+@settings(max_examples=cases(300))
 @given(st.binary(max_size=200))
 def test_random_bytes_raise_only_our_error(data: bytes) -> None:
     _through_drivers(data)
 
 
-@settings(max_examples=300)
+@settings(max_examples=cases(300))
 @given(messages() | bundles(2))
 def test_well_formed_osc_decodes(data: bytes) -> None:
     try:
@@ -136,7 +137,7 @@ def test_well_formed_osc_decodes(data: bytes) -> None:
         assert "nested" in str(exc) or "type tag" in str(exc) or "bundle element" in str(exc)
 
 
-@settings(max_examples=500)
+@settings(max_examples=cases(500))
 @given(messages() | damaged())
 def test_the_fast_layout_agrees_with_python_osc(data: bytes) -> None:
     from pythonosc.osc_message import OscMessage

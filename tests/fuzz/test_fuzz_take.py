@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+from fuzz_budget import cases
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.stream_reader import StreamReader
@@ -33,7 +34,7 @@ from puppet.take.writer import TakeWriter
 from puppet.types import Sample
 
 CASE_CPU_S = 1.0
-FUZZ = settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=cases(300), suppress_health_check=[HealthCheck.too_slow])
 WORK = Path(tempfile.mkdtemp(prefix="puppet-fuzz-take-"))
 
 
