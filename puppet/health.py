@@ -5,10 +5,10 @@ states, :class:`~puppet.types.Health` (``ok``, ``stale``, ``offline``,
 ``fault``), with since-when, a one-line reason and counters; the status
 display and the ``--json`` summary show both the same way.
 
-:class:`HealthState` is the bookkeeping an output embeds: it logs each
-transition once, and a fault schedules the next retry with exponential
-back-off, so an output whose network, port or disk fails keeps trying
-without flooding the log, and the daemon goes on.
+:class:`HealthState` is the bookkeeping each output and each device's pump
+embeds: it logs each transition once, and (for outputs) a fault schedules the
+next retry with exponential back-off, so an output whose network, port or disk
+fails keeps trying without flooding the log, and the daemon goes on.
 """
 
 from __future__ import annotations
@@ -48,7 +48,8 @@ class OutputStatus:
 
 
 class HealthState:
-    """ok / fault of one output with the reason, counters and the retry back-off.
+    """The health of one output (or device: ``role``) with the reason, counters and the
+    retry back-off.
 
     Written by the output's own thread, read by any (``status``); a fault's
     ``retry_due`` turns true after a back-off that doubles up to
@@ -63,9 +64,11 @@ class HealthState:
         *,
         backoff_initial_s: float = 0.1,
         backoff_max_s: float = 5.0,
+        role: str = "output",
     ) -> None:
         self.name = name
         self.kind = kind
+        self.role = role
         self.clock = clock
         self.backoff_initial_s = backoff_initial_s
         self.backoff_max_s = backoff_max_s
@@ -86,13 +89,18 @@ class HealthState:
     def detail(self) -> str:
         return self._detail
 
+    @property
+    def since(self) -> float:
+        return self._since
+
     def set(self, health: Health, detail: str = "") -> None:
         with self._lock:
             if health is not self._health:
                 level = logging.WARNING if health is Health.FAULT else logging.INFO
                 log.log(
                     level,
-                    "output %s: %s → %s%s",
+                    "%s %s: %s → %s%s",
+                    self.role,
                     self.name,
                     self._health.value,
                     health.value,

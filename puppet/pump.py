@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from puppet.clock import Clock
 from puppet.driver import Driver
 from puppet.errors import DeviceFault, DriverError
+from puppet.health import HealthState
 from puppet.threads import name_this_thread
 from puppet.types import ChannelSpec, DeviceStatus, Health, Sample
 
@@ -50,9 +51,8 @@ class DevicePump:
         self.samples = 0
         self.errors = 0
         self.reconnects = 0
-        self._health = Health.OFFLINE
-        self._since = clock.now()
-        self._detail = "not opened yet"
+        self._state = HealthState(self.name, self.kind, clock, role="device")
+        self._state.set(Health.OFFLINE, "not opened yet")
         self._last_sample = -1.0
         self._rate = 0.0
         self._rate_mark = (clock.now(), 0)
@@ -76,14 +76,15 @@ class DevicePump:
         if now - t0 >= 1.0:
             self._rate = (self.samples - n0) / (now - t0)
             self._rate_mark = (now, self.samples)
-        if self._health is Health.OK and now - self._last_sample > self.stale_after_s:
-            self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
+        state = self._state
+        if state.health is Health.OK and now - self._last_sample > self.stale_after_s:
+            state.set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
         return DeviceStatus(
             self.name,
             self.kind,
-            self._health,
-            self._since,
-            self._detail,
+            state.health,
+            state.since,
+            state.detail,
             self.samples,
             self.errors,
             self.reconnects,
@@ -93,11 +94,7 @@ class DevicePump:
     # -- reader thread --------------------------------------------------------
 
     def _set(self, health: Health, detail: str) -> None:
-        if health is not self._health:
-            log.info("device %s: %s → %s (%s)", self.name, self._health.value, health.value, detail)
-            self._health = health
-            self._since = self.clock.now()
-        self._detail = detail
+        self._state.set(health, detail)
 
     def _run(self) -> None:
         name_this_thread()
@@ -157,7 +154,7 @@ class DevicePump:
                 self._set(*reported)
             elif samples:
                 self._set(Health.OK, "")
-            elif self._health is Health.OK and now - self._last_sample > self.stale_after_s:
+            elif self._state.health is Health.OK and now - self._last_sample > self.stale_after_s:
                 self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
             if len(driver.channels()) != self._known_channels:
                 self._publish_channels()
