@@ -39,7 +39,8 @@ EXAMPLES: dict[str, str] = {
     "hid describe": "puppet hid describe mocks/hid/recordings/sony-ds4-usb_054c_09cc.rdesc",
     "hid decode": "puppet hid decode mocks/hid/recordings/sony-ps3-controller_054c_0268.hid --json",
     "play": "puppet play takes/take-1.mcap --speed 0.5\n"
-    "  puppet play takes/take-1.mcap --arm head --punch-in 2 --record takes/",
+    "  puppet play takes/take-1.mcap --arm head --punch-in 2 --record takes/\n"
+    "  puppet play blender-walk.bvh --retarget configs/demo.toml --source-up z",
     "render": "puppet render configs/demo.toml --time 2 --out frame.png\n"
     "  puppet render takes/take-1.mcap --frames frames/ --fps 30",
     "rig": "puppet rig show configs/characters/blockman.glb",

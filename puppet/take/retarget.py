@@ -19,6 +19,13 @@ Joints pair up through the humanoid bones both skeletons map
 * the hips' translation is the source's scaled by the ratio of hip heights
   (the leg length), heights measured from each side's floor.
 
+Each side has its own up axis (:mod:`puppet.take.upaxis`: named, or read off
+the rest pose). The source is first carried into the target's world by the
+turn ``W`` taking its up and forward onto the target's: rest and frames alike,
+so every world delta from rest reaches the target conjugated by ``W``
+(``W·S·S₀⁻¹·W⁻¹``). Heights, floors and hip heights are measured along each
+side's own up.
+
 Everything runs on whole clips at once (:mod:`puppet.rig.clipfk`,
 :mod:`puppet.anim.rotbatch`).
 """
@@ -36,13 +43,13 @@ from puppet.errors import TakeError
 from puppet.humanoid import HUMAN_PARENT
 from puppet.rig.clipfk import ClipKinematics
 from puppet.rig.skeleton import DofKind, Skeleton
+from puppet.take import upaxis
 
 Array = npt.NDArray[np.float64]
 
 FEET = ("LeftFoot", "RightFoot", "LeftToes", "RightToes")
 _SIDES = (("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm"),
           ("LeftShoulder", "RightShoulder"), ("LeftFoot", "RightFoot"))  # fmt: skip
-_UP = np.array([0.0, 1.0, 0.0])
 
 
 HELD_EPS = 1e-9  # radians past a limit that are rounding, not a pose the rig cannot take
@@ -82,9 +89,16 @@ class Retargeter:
         *,
         clamp: bool = True,
         face_forward: bool = False,
+        source_up: str = "auto",
+        target_up: str = "auto",
     ) -> None:
         self.source, self.target, self.clamp = source, target, clamp
         self.face_forward = face_forward
+        for key, value in (("source_up", source_up), ("target_up", target_up)):
+            if value not in upaxis.UP_NAMES:
+                raise RetargetError(
+                    f"{key}: expected one of {', '.join(upaxis.UP_NAMES)}, found {value!r}"
+                )
         for side, sk, m in (("source", source, source_map), ("target", target, target_map)):
             for bone, joint in m.items():
                 if joint not in sk.index:
@@ -108,35 +122,67 @@ class Retargeter:
         self.source_rest = (s_rot[0], s_pos[0])
         self.target_rest = (t_rot[0], t_pos[0])
         self.target_rest_local = self.target_fk.local_rotations(target.rest_q[None])  # (3,3,n,1)
+        self.notes: list[str] = []
+        self.source_up = self._up("source", source_up, s_pos[0], self.source_of)
+        self.target_up = self._up("target", target_up, t_pos[0], self.target_of)
+        # the source's world onto the target's: a signed permutation, exactly I for one up
+        self.world_turn = upaxis.world_turn(self.source_up, self.target_up)
+        self._turn = None if np.array_equal(self.world_turn, np.eye(3)) else self.world_turn
+        w = self.world_turn
+        self._source_rest_w = (w @ s_rot[0], s_pos[0] @ w.T)  # the source's rest, target world
         self.alignment = self._alignments()
         const = np.empty((len(self.pairs), 3, 3))
+        s_rot_w = self._source_rest_w[0]
         for k, p in enumerate(self.pairs):
-            const[k] = s_rot[0, p.source].T @ self.alignment[k].T @ t_rot[0, p.target]
+            const[k] = s_rot_w[p.source].T @ self.alignment[k].T @ t_rot[0, p.target]
         self.const = const
         self._const_soa = rotbatch.to_soa(const)[..., None]  # (3, 3, pairs, 1)
         self._plan()
 
+    @property
+    def source_of(self) -> dict[str, int]:
+        """Humanoid bone → source joint, for the paired bones."""
+        return {p.bone: p.source for p in self.pairs}
+
+    @property
+    def target_of(self) -> dict[str, int]:
+        """Humanoid bone → target joint, for the paired bones."""
+        return {p.bone: p.target for p in self.pairs}
+
     # ------------------------------------------------------------------ rest alignment
 
-    def _body(self, pos: Array, joint_of: Mapping[str, int]) -> tuple[Array, Array]:
-        """(forward, up) of a skeleton at rest: left from paired sides, Y up."""
-        left = np.array([1.0, 0.0, 0.0])
+    def _up(self, side: str, name: str, pos: Array, joint_of: Mapping[str, int]) -> Array:
+        """One side's up: the named axis, else read off its rest pose (+Y, noted, if unclear)."""
+        if name != "auto":
+            return upaxis.up_vector(name)
+        up, why = upaxis.detect_up(pos, joint_of)
+        if why:
+            self.notes.append(
+                f"{side} up axis not detected ({why}): taking y "
+                f"(set [retarget] {side}_up or --{side}-up)"
+            )
+        return up
+
+    def _body(self, pos: Array, joint_of: Mapping[str, int], up: Array) -> tuple[Array, Array]:
+        """(forward, up) of a skeleton at rest: left from paired sides, across ``up``."""
+        left = upaxis.world_frame(up) @ np.array([1.0, 0.0, 0.0])
         for lb, rb in _SIDES:
             if lb in joint_of and rb in joint_of:
                 v = pos[joint_of[lb]] - pos[joint_of[rb]]
-                v[1] = 0.0
+                v = v - (v @ up) * up
                 if np.linalg.norm(v) > 1e-6:
                     left = v / np.linalg.norm(v)
                     break
-        return np.cross(left, _UP), _UP
+        return np.cross(left, up), up
 
     def _alignments(self) -> Array:
-        s_pos, t_pos = self.source_rest[1], self.target_rest[1]
-        s_of = {p.bone: p.source for p in self.pairs}
-        t_of = {p.bone: p.target for p in self.pairs}
-        s_fwd, s_up = self._body(s_pos, s_of)
-        t_fwd, t_up = self._body(t_pos, t_of)
-        self.source_forward = s_fwd
+        w = self.world_turn
+        s_pos, t_pos = self._source_rest_w[1], self.target_rest[1]
+        s_of, t_of = self.source_of, self.target_of
+        # the source's body axes in its own world (face_forward turns there), then the target's
+        self.source_forward = self._body(self.source_rest[1], s_of, self.source_up)[0]
+        s_fwd, s_up = w @ self.source_forward, w @ self.source_up
+        t_fwd, t_up = self._body(t_pos, t_of, self.target_up)
         body = rotbatch.triad(t_fwd, t_up) @ rotbatch.triad(s_fwd, s_up).T
         index = {p.bone: k for k, p in enumerate(self.pairs)}
         out = np.empty((len(self.pairs), 3, 3))
@@ -207,8 +253,8 @@ class Retargeter:
         self.height_ratio = self._height_ratio()
 
     def _height_ratio(self) -> float:
-        s = _hip_height(self.source_rest[1], {p.bone: p.source for p in self.pairs})
-        t = _hip_height(self.target_rest[1], {p.bone: p.target for p in self.pairs})
+        s = _hip_height(self.source_rest[1], self.source_of, self.source_up)
+        t = _hip_height(self.target_rest[1], self.target_of, self.target_up)
         if s is None or t is None or s < 1e-6:
             return 1.0
         return t / s
@@ -229,10 +275,15 @@ class Retargeter:
             n = tgt.n_joints
             return Result(np.zeros((0, tgt.n_dofs)), np.zeros((0, n, 3, 3)), np.zeros((0, n, 3)))
         s_rot, s_pos = self.source_fk.world_soa(qs)
-        if self.face_forward and f:
-            s_rot, s_pos = self._turned_to_face(s_rot, s_pos)
         src_idx = np.array([p.source for p in self.pairs], dtype=np.intp)
-        wanted = rotbatch.soa_mul(s_rot[:, :, src_idx], self._const_soa)  # (3, 3, pairs, frames)
+        s_sel = s_rot[:, :, src_idx]
+        placed = self._placement(s_rot, s_pos)
+        if placed is not None:  # into the target's world (and turned to face forward)
+            turn, shift = placed
+            turn_soa = rotbatch.to_soa(turn)[..., None, None]
+            s_sel = rotbatch.soa_mul(turn_soa, s_sel)
+            s_pos = rotbatch.soa_apply(turn_soa, s_pos) + shift[:, None, None]
+        wanted = rotbatch.soa_mul(s_sel, self._const_soa)  # (3, 3, pairs, frames)
         q = np.empty((f, tgt.n_dofs))
         q[:] = tgt.rest_q
         rot = np.empty((3, 3, tgt.n_joints, f))
@@ -273,30 +324,29 @@ class Retargeter:
                     root_pos, parent_rot[:, :, i_root], parent_pos[:, i_root], q, local_pos
                 )
             pos[:, level] = parent_pos + rotbatch.soa_apply(parent_rot, local_pos[:, level])
-        notes = []
+        notes = list(self.notes)
         if self.by_bone.get("Hips") is not None and self._root is None:
             notes.append("the target's hips have no translation dofs: the root stays in place")
         rot_fj = np.moveaxis(rot, (0, 1, 2, 3), (2, 3, 1, 0))
         return Result(q, rot_fj, np.moveaxis(pos, (0, 1, 2), (2, 1, 0)), clamped, notes)
 
-    def _turned_to_face(self, s_rot: Array, s_pos: Array) -> tuple[Array, Array]:
-        """The source turned about the vertical through its first frame's hips so that it
-        starts facing the way it faces at rest (a rig that cannot turn far still follows)."""
+    def _placement(self, s_rot: Array, s_pos: Array) -> tuple[Array, Array] | None:
+        """``(turn, shift)`` placing source world points ``p`` at ``turn·p + shift`` in the
+        target's world: the turn between the worlds, after (with ``face_forward``) the turn
+        about the source's up through its first frame's hips that starts it facing the way it
+        faces at rest (a rig that cannot turn far still follows). None: nothing to do."""
         hips = self.by_bone.get("Hips")
-        if hips is None:
-            return s_rot, s_pos
+        if not self.face_forward or hips is None:
+            return None if self._turn is None else (self._turn, np.zeros(3))
+        up, ref = self.source_up, self.source_forward
         rest = self.source_rest[0][hips.source]
         now = rotbatch.from_soa(s_rot[:, :, hips.source, 0])
-        fwd = now @ rest.T @ self.source_forward
-        ref = self.source_forward
-        yaw = np.arctan2(fwd[0], fwd[2]) - np.arctan2(ref[0], ref[2])
-        turn = rotbatch.principal(1, -yaw)
-        turn_soa = rotbatch.to_soa(turn)[..., None, None]
-        pivot = s_pos[:, hips.source, :1].copy()
-        pivot[1] = 0.0
-        rot = rotbatch.soa_mul(turn_soa, s_rot)
-        pos = rotbatch.soa_apply(turn_soa, s_pos - pivot[:, :, None]) + pivot[:, :, None]
-        return rot, pos
+        fwd = now @ rest.T @ ref
+        face = rotbatch.axis_angle(up, -np.arctan2(np.cross(ref, fwd) @ up, ref @ fwd))
+        pivot = s_pos[:, hips.source, 0]
+        pivot = pivot - (pivot @ up) * up
+        w = self.world_turn
+        return w @ face, w @ (pivot - face @ pivot)
 
     def _groups(self, joints: npt.NDArray[np.intp]) -> list[_Group]:
         """``joints`` split by how their dofs are read off a rotation (cached)."""
@@ -379,21 +429,21 @@ class Retargeter:
         return actual, exact, clamped
 
     def _root_positions(self, s_pos: Array) -> Array:
-        """World positions of the target hips: the source's, scaled about each floor."""
+        """World positions of the target hips: the source's (in the target's world), scaled
+        across from the rest hips and up from each floor."""
         hips = self.by_bone["Hips"]
-        s_of = {p.bone: p.source for p in self.pairs}
-        t_of = {p.bone: p.target for p in self.pairs}
+        s_of, t_of = self.source_of, self.target_of
+        up = self.target_up  # the source's up too, once in the target's world
         feet_s = [s_of[b] for b in FEET if b in s_of] or list(range(self.source.n_joints))
         feet_t = [t_of[b] for b in FEET if b in t_of] or list(range(self.target.n_joints))
-        floor_s = float(np.min(s_pos[1, feet_s]))
-        floor_t = float(np.min(self.target_rest[1][feet_t, 1]))
+        floor_s = float(np.min(np.einsum("i,i...->...", up, s_pos[:, feet_s])))
+        floor_t = float(np.min(self.target_rest[1][feet_t] @ up))
         ratio = self.height_ratio
         p = s_pos[:, hips.source].T  # (frames, 3)
-        rest_s, rest_t = self.source_rest[1][hips.source], self.target_rest[1][hips.target]
-        out = np.empty_like(p)
-        out[:, 0] = rest_t[0] + ratio * (p[:, 0] - rest_s[0])
-        out[:, 2] = rest_t[2] + ratio * (p[:, 2] - rest_s[2])
-        out[:, 1] = floor_t + ratio * (p[:, 1] - floor_s)
+        rest_s, rest_t = self._source_rest_w[1][hips.source], self.target_rest[1][hips.target]
+        out = rest_t + ratio * (p - rest_s)
+        height = floor_t + ratio * (p @ up - floor_s)
+        out += (height - out @ up)[:, None] * up
         return out
 
     def _solve_root(
@@ -441,14 +491,14 @@ def _mapped_parent(bone: str, mapped: Mapping[str, object]) -> str | None:
     return up
 
 
-def _hip_height(pos: Array, joint_of: Mapping[str, int]) -> float | None:
-    """Height of the hips above the feet at rest (else the legs' length)."""
+def _hip_height(pos: Array, joint_of: Mapping[str, int], up: Array = upaxis.Y_UP) -> float | None:
+    """Height of the hips above the feet at rest, along ``up`` (else the legs' length)."""
     if "Hips" not in joint_of:
         return None
     hips = pos[joint_of["Hips"]]
     feet = [joint_of[b] for b in ("LeftFoot", "RightFoot") if b in joint_of]
     if feet:
-        return float(hips[1] - np.mean(pos[feet, 1]))
+        return float(hips @ up - np.mean(pos[feet] @ up))
     for side in ("Left", "Right"):
         chain = [f"{side}UpperLeg", f"{side}LowerLeg"]
         if all(b in joint_of for b in chain):

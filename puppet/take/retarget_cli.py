@@ -19,7 +19,8 @@ from puppet.errors import ConfigError
 
 EPILOG = """example:
   puppet take retarget puppet/data/bvh/mocapbank-sample.bvh --to configs/demo.toml walk-demo.mcap
-  puppet take retarget walk.mcap --to configs/characters/blockman.vrm --keep-contacts walk-bm.mcap"""
+  puppet take retarget walk.mcap --to configs/characters/blockman.vrm --keep-contacts walk-bm.mcap
+  puppet take retarget blender-walk.bvh --source-up z --to configs/demo.toml walk-demo.mcap"""
 
 
 def add_parser(sub: Any, guard: Any, positive: Any) -> None:
@@ -41,6 +42,7 @@ def add_parser(sub: Any, guard: Any, positive: Any) -> None:
 def add_options(p: Any, positive: Any) -> None:
     """Options shared with ``puppet play --retarget``."""
     from puppet.take.retarget_config import PRESET_NAMES
+    from puppet.take.upaxis import UP_NAMES
 
     p.add_argument("--scale", type=positive, default=0.01, help="BVH: metres per unit (0.01: cm)")
     p.add_argument(
@@ -57,6 +59,19 @@ def add_options(p: Any, positive: Any) -> None:
         action="store_true",
         default=None,
         help="turn the clip to start facing the rig's forward (for rigs that cannot turn far)",
+    )
+    axes = ", ".join(UP_NAMES)
+    p.add_argument(
+        "--source-up",
+        default=None,
+        metavar="AXIS",
+        help=f"the clip's up axis: {axes} (default: [retarget] source_up, else auto)",
+    )
+    p.add_argument(
+        "--target-up",
+        default=None,
+        metavar="AXIS",
+        help=f"the rig's up axis: {axes} (default: [retarget] target_up, else auto)",
     )
 
 
@@ -182,13 +197,18 @@ class Retargeted:
 
 def retarget(source: Source, target: Target, args: argparse.Namespace) -> Retargeted:
     from puppet.take.retarget import Retargeter, RetargetError
+    from puppet.take.upaxis import axis_name
 
     s_map, t_map, section = bone_maps(source, target, args)
     skeleton = target.config.skeleton()
     clamp = section.clamp and not args.no_clamp
     face = args.face_forward if args.face_forward is not None else section.face_forward
+    ups = {side: up_axis(args, section, side) for side in ("source", "target")}
     try:
-        r = Retargeter(source.skeleton, skeleton, s_map, t_map, clamp=clamp, face_forward=face)
+        r = Retargeter(
+            source.skeleton, skeleton, s_map, t_map, clamp=clamp, face_forward=face,
+            source_up=ups["source"], target_up=ups["target"],
+        )  # fmt: skip
     except RetargetError as exc:
         raise ConfigError(str(target.path), "retarget", "bone maps that pair the skeletons",
                           hint=str(exc)) from None  # fmt: skip
@@ -200,6 +220,8 @@ def retarget(source: Source, target: Target, args: argparse.Namespace) -> Retarg
         "frames": len(source.q),
         "bones": [p.bone for p in r.pairs],
         "height_ratio": round(r.height_ratio, 6),
+        "source_up": axis_name(r.source_up),
+        "target_up": axis_name(r.target_up),
         "clamped_samples": result.clamped,
         "notes": result.notes,
     }
@@ -210,6 +232,18 @@ def retarget(source: Source, target: Target, args: argparse.Namespace) -> Retarg
         q, contacts = keep_contacts(r, result, source.q, source.times)
         summary["contacts"] = contacts
     return Retargeted(skeleton, source.times, q, summary)
+
+
+def up_axis(args: argparse.Namespace, section: Any, side: str) -> str:
+    """One side's up axis name: the flag, else the ``[retarget]`` key; checked (one line)."""
+    from puppet.config.schema import Where
+    from puppet.take.retarget_config import check_up
+
+    flag = getattr(args, f"{side}_up", None)
+    if flag is not None:
+        check_up(flag, Where("command line", f"--{side}-up"))
+        return str(flag)
+    return str(getattr(section, f"{side}_up"))
 
 
 def cmd_retarget(args: argparse.Namespace) -> int:
@@ -233,6 +267,8 @@ def cmd_retarget(args: argparse.Namespace) -> int:
         f"retargeted {s['frames']} frames of {source.path.name} onto {target.path.name} → "
         f"{args.out} ({len(s['bones'])} bones, hip height ratio {s['height_ratio']:.3f})"
     )
+    if s["source_up"] != s["target_up"]:
+        print(f"  up axes: the clip's {s['source_up']} onto the rig's {s['target_up']}")
     if s["clamped_samples"]:
         print(f"  joint limits held {s['clamped_samples']} dof samples")
     for note in s["notes"]:

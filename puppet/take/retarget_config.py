@@ -7,6 +7,8 @@ target_preset = "auto"      # of this rig: auto = the VRM humanoid map, else the
 keep_contacts = false       # pin feet/hands where the source's rest on the ground
 clamp = true                # honour this rig's joint limits
 face_forward = false        # turn clips to start facing this rig's forward
+source_up = "auto"          # the clips' up axis: y, z, x, -y, -z, -x, or auto (from the rest pose)
+target_up = "auto"          # this rig's up axis
 
 [retarget.source]           # humanoid bone = joint of the source (over the preset)
 Hips = "root"
@@ -28,6 +30,7 @@ from typing import Any
 from puppet.config.schema import Where, parse, suggest
 from puppet.humanoid import HUMAN_BONES
 from puppet.take.bonemaps import BONE_PRESETS
+from puppet.take.upaxis import UP_NAMES
 
 PRESET_NAMES = ("auto", *BONE_PRESETS)
 
@@ -39,6 +42,8 @@ class RetargetSection:
     keep_contacts: bool = False
     clamp: bool = True
     face_forward: bool = False
+    source_up: str = "auto"
+    target_up: str = "auto"
     source: dict[str, str] = field(default_factory=dict)
     target: dict[str, str] = field(default_factory=dict)
 
@@ -58,6 +63,13 @@ def check_bones(table: dict[str, str], where: Where, joints: Any = None) -> None
             )
 
 
+def check_up(value: str, where: Where) -> None:
+    """An up axis name (``[retarget] source_up``, ``--source-up`` …)."""
+    if value not in UP_NAMES:
+        hint = suggest(value, UP_NAMES) or "auto: read off the rest pose"
+        raise where.error("an up axis, one of " + ", ".join(UP_NAMES), value, hint)
+
+
 def parse_retarget_section(table: Any, where: Where, skeleton: Any) -> RetargetSection:
     section = parse(RetargetSection, table, where)
     for key in ("source_preset", "target_preset"):
@@ -66,6 +78,8 @@ def parse_retarget_section(table: Any, where: Where, skeleton: Any) -> RetargetS
             raise where.key(key).error(
                 "one of " + ", ".join(PRESET_NAMES), value, suggest(value, PRESET_NAMES)
             )
+    for key in ("source_up", "target_up"):
+        check_up(getattr(section, key), where.key(key))
     check_bones(section.source, where.key("source"))
     check_bones(
         section.target,

@@ -3,7 +3,8 @@
 Retargeting copies rotations, so a target with other leg proportions slides
 its planted feet. Contacts are found on the source — an effector slower than
 ``SPEED`` hip heights per second and within ``HEIGHT`` hip heights of its
-floor, for at least ``MIN_FRAMES`` frames — and each span is pinned on the
+floor (heights along the source's up axis), for at least ``MIN_FRAMES``
+frames — and each span is pinned on the
 target where the retargeted effector was on average during it. The limb
 (upper, lower, effector) reaches the pin with the analytic two-bone solve
 (:func:`puppet.ik.two_bone.solve_two_bone`, bending in the plane it already
@@ -22,6 +23,7 @@ from puppet.anim import rotbatch
 from puppet.anim.timewarp import smoothstep
 from puppet.ik.two_bone import solve_two_bone
 from puppet.take.retarget import Result, Retargeter
+from puppet.take.upaxis import Y_UP
 
 Array = npt.NDArray[np.float64]
 
@@ -37,12 +39,15 @@ LIMBS = {
 }
 
 
-def contact_mask(p: Array, times: Array, floor: float, scale: float) -> npt.NDArray[np.bool_]:
-    """Frames where the effector at positions ``p (frames, 3)`` rests on the floor."""
+def contact_mask(
+    p: Array, times: Array, floor: float, scale: float, up: Array = Y_UP
+) -> npt.NDArray[np.bool_]:
+    """Frames where the effector at positions ``p (frames, 3)`` rests on the floor (a height
+    along ``up``)."""
     if len(p) < 2:
         return np.zeros(len(p), dtype=bool)
     speed = np.linalg.norm(np.gradient(p, times, axis=0), axis=1)
-    mask = (speed < SPEED * scale) & (p[:, 1] - floor < HEIGHT * scale)
+    mask = (speed < SPEED * scale) & (p @ up - floor < HEIGHT * scale)
     return drop_short(mask, MIN_FRAMES)
 
 
@@ -85,16 +90,18 @@ def keep_contacts(
     t_rot, t_pos = result.rotations, result.positions
     by = r.by_bone
     scale = _hip_scale(r)
+    up = r.source_up
+    height = s_pos @ up  # (frames, joints), along the source's up
     feet_s = [by[b].source for b in ("LeftFoot", "RightFoot", "LeftToes", "RightToes") if b in by]
-    floor_all = float(np.min(s_pos[:, feet_s, 1])) if feet_s else float(np.min(s_pos[..., 1]))
+    floor_all = float(np.min(height[:, feet_s])) if feet_s else float(np.min(height))
     summary: dict[str, Any] = {"effectors": [], "spans": 0, "frames": {}}
     for effector, (upper, lower) in LIMBS.items():
         if not all(b in by for b in (effector, upper, lower)):
             continue
         e = by[effector]
         p_src = s_pos[:, e.source]
-        floor = float(np.min(p_src[:, 1])) if effector.endswith("Foot") else floor_all
-        mask = contact_mask(p_src, times, floor, scale)
+        floor = float(np.min(height[:, e.source])) if effector.endswith("Foot") else floor_all
+        mask = contact_mask(p_src, times, floor, scale, up)
         if not mask.any():
             continue
         j0, j1, j2 = by[upper].target, by[lower].target, e.target
@@ -111,7 +118,7 @@ def keep_contacts(
 def _hip_scale(r: Retargeter) -> float:
     from puppet.take.retarget import _hip_height
 
-    h = _hip_height(r.source_rest[1], {p.bone: p.source for p in r.pairs})
+    h = _hip_height(r.source_rest[1], r.source_of, r.source_up)
     return h if h is not None and h > 1e-6 else 1.0
 
 
