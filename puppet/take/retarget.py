@@ -176,12 +176,12 @@ class Retargeter:
         return np.cross(left, up), up
 
     def _alignments(self) -> Array:
-        w = self.world_turn
+        turn = self.world_turn
         s_pos, t_pos = self._source_rest_w[1], self.target_rest[1]
         s_of, t_of = self.source_of, self.target_of
         # the source's body axes in its own world (face_forward turns there), then the target's
         self.source_forward = self._body(self.source_rest[1], s_of, self.source_up)[0]
-        s_fwd, s_up = w @ self.source_forward, w @ self.source_up
+        s_fwd, s_up = turn @ self.source_forward, turn @ self.source_up
         t_fwd, t_up = self._body(t_pos, t_of, self.target_up)
         body = rotbatch.triad(t_fwd, t_up) @ rotbatch.triad(s_fwd, s_up).T
         index = {p.bone: k for k, p in enumerate(self.pairs)}
