@@ -12,6 +12,8 @@ Keys (``puppet bench retarget --json``):
 * ``retarget_cpu_frames_per_s`` — the same per second of this process's CPU
   time: what a core gives when the machine is shared (wall time then counts
   the waits for the CPU too).
+* ``retarget_z_up_frames_per_s`` — the same clip onto the target turned Z up
+  (every rest offset +90° about x, detected): the turn between the worlds on top.
 * ``retarget_bones`` / ``retarget_mapped_bones`` — the skeleton's moving bones, the pairs.
 * ``retarget_setup_ms`` — building the :class:`Retargeter` (rest alignment, plan).
 * ``retarget_contacts_frames_per_s`` — the same clip with ``--keep-contacts``
@@ -86,6 +88,13 @@ def target(sk: Skeleton) -> Skeleton:
     return Skeleton(joints)
 
 
+def z_up(sk: Skeleton) -> Skeleton:
+    """The skeleton as a Z-up exporter writes it: every rest offset turned +90° about x."""
+    return Skeleton(
+        [dataclasses.replace(j, offset=(j.offset[0], -j.offset[2], j.offset[1])) for j in sk.joints]
+    )
+
+
 def _best_s(fn: Any, repeat: int, clock: Any = time.perf_counter) -> float:
     best = math.inf
     for _ in range(repeat):
@@ -109,6 +118,8 @@ def run(quick: bool = False) -> dict[str, float | int]:
     plain = _best_s(lambda: r.run(q), repeat)
     cpu = _best_s(lambda: r.run(q), repeat, time.process_time)
     contacts = _best_s(lambda: keep_contacts(r, r.run(q), q, times), 1 if quick else 3)
+    r_z = Retargeter(src, z_up(tgt), s_map, t_map)
+    other_up = _best_s(lambda: r_z.run(q), repeat)
     ref = min(ref, python_reference_us())
     moving = sum(1 for j in src.joints if j.kind is not JointKind.FIXED)
     fps = FRAMES / plain
@@ -116,6 +127,7 @@ def run(quick: bool = False) -> dict[str, float | int]:
         "retarget_frames_per_s": round(fps),
         "retarget_target_frames_per_s": TARGET_FRAMES_PER_S,
         "retarget_cpu_frames_per_s": round(FRAMES / max(cpu, 1e-9)),
+        "retarget_z_up_frames_per_s": round(FRAMES / other_up),
         "retarget_bones": moving,
         "retarget_mapped_bones": len(r.pairs),
         "retarget_setup_ms": round(setup_ms, 2),

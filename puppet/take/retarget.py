@@ -284,6 +284,7 @@ class Retargeter:
             s_sel = rotbatch.soa_mul(turn_soa, s_sel)
             s_pos = rotbatch.soa_apply(turn_soa, s_pos) + shift[:, None, None]
         wanted = rotbatch.soa_mul(s_sel, self._const_soa)  # (3, 3, pairs, frames)
+        del s_sel, s_rot  # big: freed before the level loop allocates its own
         q = np.empty((f, tgt.n_dofs))
         q[:] = tgt.rest_q
         rot = np.empty((3, 3, tgt.n_joints, f))
