@@ -37,10 +37,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.records import Message
 
 from puppet.errors import TakeError
 from puppet.take import format as fmt
-from puppet.take.reader import Take, damaged, take_from_scan
+from puppet.take.reader import Decoded, Take, damaged, decode_messages, take_from_scan
 from puppet.take.rigdata import skeleton_to_dict
 from puppet.take.verify import scan_take
 from puppet.take.writer import TakeWriter
@@ -74,7 +75,9 @@ class Input:
     path: Path
     take: Take
     station: str | None  # None: the stage's own take
-    messages: list[tuple[str, Any]] = field(default_factory=list)  # read once, with the take
+    messages: list[Decoded] = field(default_factory=list)  # decoded once, with the take
+    transforms: dict[int, Message] = field(default_factory=dict)
+    """The k-th ``/puppet/solved`` message's ``/puppet/tf`` (written with it), not decoded."""
     prefix: str = ""
     offsets: Offsets = field(default_factory=Offsets)
 
@@ -87,6 +90,7 @@ class MergeReport:
     dropped_live: int  # stage samples replaced by a station's own record
     stage: Path | None
     notes: list[str] = field(default_factory=list)
+    ticks: int = 0  # solved ticks written (the stage's)
 
     def describe(self) -> str:
         parts = [
@@ -126,17 +130,34 @@ def station_devices(table: dict[str, Any]) -> dict[str, str]:
     return found
 
 
-def _read(path: Path, salvage: bool) -> tuple[Take, list[tuple[str, Any]]]:
-    """The take and its intact messages, from one scan of the file."""
+@dataclass
+class _Read:
+    take: Take
+    messages: list[Decoded]
+    transforms: dict[int, Message]
+
+
+def _read(path: Path, salvage: bool) -> _Read:
+    """The take and its intact messages, decoded once, from one scan of the file;
+    its ``/tf`` messages are not decoded (merge copies or writes them anew)."""
     scan = scan_take(path)
     if not scan.complete:
         if not salvage:
             raise damaged(scan)
         print(f"puppet take: {scan.salvage_note()}", file=sys.stderr)
-    return take_from_scan(scan), list(scan.messages)
+    messages = list(decode_messages(scan))
+    # TakeWriter.solved writes a tick's /tf right after its /solved, at the same log time.
+    transforms: dict[int, Message] = {}
+    solved, last = -1, None  # last: the message before, when it is a /solved one
+    for topic, msg in scan.messages:
+        if topic == fmt.TF and last is not None and last.log_time == msg.log_time:
+            transforms[solved] = msg
+        solved += topic == fmt.SOLVED
+        last = msg if topic == fmt.SOLVED else None
+    return _Read(take_from_scan(scan, messages), messages, transforms)
 
 
-Classified = tuple[Path, Take, "str | None", list[tuple[str, Any]]]
+Classified = tuple[Path, _Read, "str | None"]
 
 
 def _classify(spec: str, salvage: bool) -> Classified:
@@ -145,16 +166,16 @@ def _classify(spec: str, salvage: bool) -> Classified:
     path = Path(rest if explicit else spec)
     if not path.exists():
         raise TakeError(f"no such take {path}")
-    take, messages = _read(path, salvage)
+    read = _read(path, salvage)
     if explicit:
-        return path, take, name, messages
-    table = recorded_config(take.header)
+        return path, read, name
+    table = recorded_config(read.take.header)
     if station_devices(table):
-        return path, take, None, messages
+        return path, read, None
     network = table.get("network", {})
     station = network.get("station") if isinstance(network, dict) else None
     if isinstance(station, str) and station:
-        return path, take, station, messages
+        return path, read, station
     raise TakeError(
         f"{path}: cannot tell which station recorded it (its config has no "
         "[network] station and no station devices): name it as STATION=PATH"
@@ -236,7 +257,9 @@ def merge_takes(
     if out.exists():
         raise TakeError(f"{out} already exists")
     classified = [_classify(spec, salvage) for spec in inputs]
-    stages = [Input(p, t, None, m) for p, t, s, m in classified if s is None]
+    stages = [
+        Input(p, r.take, None, r.messages, r.transforms) for p, r, s in classified if s is None
+    ]
     if len(stages) > 1:
         raise TakeError(
             "more than one stage take: "
@@ -244,7 +267,7 @@ def merge_takes(
             + " (name the station ones as STATION=PATH)"
         )
     stage = stages[0] if stages else None
-    stations = [Input(p, t, s, m) for p, t, s, m in classified if s is not None]
+    stations = [Input(p, r.take, s, r.messages) for p, r, s in classified if s is not None]
     _check_parts(stations)
     if config_path is None and stage is None:
         raise TakeError("no stage take among the inputs: pass --config STAGE.toml")
@@ -286,15 +309,17 @@ def merge_takes(
             span = (float(rebased.min()), float(rebased.max()))
             spans.setdefault(f"{st.prefix}/", []).append(span)
     raw: list[tuple[float, int, dict[str, Any]]] = []  # (first receive time, order, message)
-    rest: list[tuple[float, int, str, dict[str, Any]]] = []
+    # (time, order, topic, message, the stage's /tf of a solved tick)
+    rest: list[tuple[float, int, str, dict[str, Any], Message | None]] = []
     report_stations: dict[str, dict[str, Any]] = {}
     dropped = 0
     order = 0
     if stage is not None:
-        for topic, msg in stage.messages:
+        solved = -1
+        for topic, _msg, data in stage.messages:
             if topic not in _MERGED_TOPICS:
                 continue
-            data = json.loads(msg.data)
+            solved += topic == fmt.SOLVED
             if topic == fmt.RAW:
                 keep = [
                     _live_kept(c, float(rt), spans)
@@ -307,16 +332,18 @@ def merge_takes(
                 data.pop("seq", None)  # the merged order is by time, not the stage's numbering
                 raw.append((min(data["receive_times"]), order, data))
             elif topic in (fmt.SOLVED, fmt.TARGETS, fmt.EVENTS):
-                data.pop("raw_seq", None)
-                rest.append((float(data["t"]), order, topic, data))
+                if "raw_seq" in data:  # a copy: the take's events share these dicts
+                    data = {k: v for k, v in data.items() if k != "raw_seq"}
+                tf = stage.transforms.get(solved) if topic == fmt.SOLVED else None
+                rest.append((float(data["t"]), order, topic, data, tf))
             order += 1
     for st in stations:
         count = 0
-        for topic, msg in st.messages:
+        for topic, _msg, data in st.messages:
             if topic not in (fmt.RAW, fmt.EVENTS):
                 continue
-            data = json.loads(msg.data)
             if topic == fmt.RAW:
+                data = dict(data)
                 recv = np.asarray(data["receive_times"], dtype=float)
                 rebased = (recv - st.offsets(recv)).tolist()
                 data["channels"] = [f"{st.prefix}/{c}" for c in data["channels"]]
@@ -333,7 +360,7 @@ def merge_takes(
                 if "device" in ev:
                     ev["device"] = f"{st.prefix}/{ev['device']}"
                 ev.setdefault("station", st.station)
-                rest.append((t, order, topic, {**data, "t": t, "data": ev}))
+                rest.append((t, order, topic, {**data, "t": t, "data": ev}, None))
             order += 1
         assert st.station is not None
         entry = report_stations.setdefault(
@@ -367,10 +394,11 @@ def merge_takes(
     skeleton = config.skeleton()
     writer = TakeWriter(out, header, skeleton=skeleton)
     offset_ns = int(writer.header[fmt.LOG_TIME_OFFSET])
-    samples = 0
+    copy_tf = stage is not None and _same_frames(stage.take.header, writer.header)
+    samples = ticks = 0
     try:
         ri = 0
-        for t, _, topic, data in rest:
+        for t, _, topic, data, tf in rest:
             while ri < len(raw) and raw[ri][0] <= t:
                 samples += _write_raw(writer, raw[ri][2], offset_ns)
                 ri += 1
@@ -383,7 +411,11 @@ def merge_takes(
                     None,
                     data.get("stale"),
                     data.get("channels"),
+                    transforms=not (copy_tf and tf is not None),
                 )
+                if copy_tf and tf is not None:  # what writing it anew would give
+                    writer.copy(fmt.TF, tf.log_time, tf.data)
+                ticks += 1
             else:
                 writer.copy(topic, fmt.to_ns(t) + offset_ns, fmt.encode(data))
         for _, _, data in raw[ri:]:
@@ -393,7 +425,17 @@ def merge_takes(
         writer.discard()
         raise
     return MergeReport(
-        out, report_stations, samples, dropped, None if stage is None else stage.path, notes
+        out, report_stations, samples, dropped, None if stage is None else stage.path, notes, ticks
+    )
+
+
+def _same_frames(stage: dict[str, Any], merged: dict[str, Any]) -> bool:
+    """Whether the stage's ``/tf`` is what the merged take's writer would write for the
+    same joints: the same rig, log time offset and software (FK and frame layout)."""
+    return (
+        stage.get("software") == merged.get("software")
+        and stage.get(fmt.LOG_TIME_OFFSET) == merged.get(fmt.LOG_TIME_OFFSET)
+        and stage.get("rig") == json.loads(fmt.encode(merged["rig"]))
     )
 
 
@@ -463,10 +505,7 @@ def merge_and_resolve(
     raw_out = out.with_name(out.stem + ".merging.mcap")
     report = merge_takes(inputs, raw_out, config_path, salvage)
     try:
-        from puppet.take.reader import read_take
-
-        posed = len(read_take(raw_out).times) > 1
-        if resolve or not posed:
+        if resolve or report.ticks <= 1:  # nothing gave poses: re-solve
             line = resolve_take(raw_out, out, config_path=config_path)
             report.notes.append(f"  {line.replace(str(raw_out), 'the merged samples')}")
             report.out = out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -147,8 +147,39 @@ def damaged(scan: Scan) -> DamagedTake:
     return DamagedTake(f"{scan.path}: {scan.headline()}; {hint}")
 
 
-def take_from_scan(scan: Scan) -> Take:
-    """The take in a verified scan (its intact messages)."""
+READ_TOPICS = frozenset((fmt.HEADER, fmt.RAW, fmt.TARGETS, fmt.SOLVED, fmt.EVENTS))
+"""The topics a :class:`Take` holds; ``/puppet/tf`` (half a take's bytes) is Foxglove's."""
+
+Decoded = tuple[str, Message, dict[str, Any]]
+
+
+def decode_messages(scan: Scan, topics: frozenset[str] = READ_TOPICS) -> Iterator[Decoded]:
+    """(topic, message, its JSON object) of the scan's messages on ``topics``, in file order.
+
+    Messages on other topics are not decoded: reading a take skips its frame
+    transforms, and a tool that copies messages as they are decodes only the few
+    it changes.
+    """
+    p = scan.path
+    for topic, msg in scan.messages:
+        if topic not in topics:
+            continue
+        try:
+            data = json.loads(msg.data)
+        except ValueError as exc:
+            raise TakeError(f"{p}: a {topic} message at t={msg.log_time} ns is not JSON") from exc
+        if not isinstance(data, dict):
+            raise TakeError(f"{p}: a {topic} message at t={msg.log_time} ns is not a JSON object")
+        yield topic, msg, data
+
+
+def take_from_scan(scan: Scan, decoded: Iterable[Decoded] | None = None) -> Take:
+    """The take in a verified scan (its intact messages).
+
+    ``decoded``: the scan's messages on :data:`READ_TOPICS` as
+    :func:`decode_messages` gives them, for a caller that needs them too
+    (default: decoded here).
+    """
     p = scan.path
     header: dict[str, Any] | None = None
     times: list[float] = []
@@ -167,13 +198,7 @@ def take_from_scan(scan: Scan) -> Take:
     frames: list[tuple[list[str], list[int]] | None] = []
     frame_names: list[str] | None = None
     events: list[dict[str, Any]] = []
-    for topic, msg in scan.messages:
-        try:
-            data = json.loads(msg.data)
-        except ValueError as exc:
-            raise TakeError(f"{p}: a {topic} message at t={msg.log_time} ns is not JSON") from exc
-        if not isinstance(data, dict):
-            raise TakeError(f"{p}: a {topic} message at t={msg.log_time} ns is not a JSON object")
+    for topic, msg, data in decode_messages(scan) if decoded is None else decoded:
         try:
             if topic == fmt.HEADER:
                 header = data

@@ -167,8 +167,13 @@ class TakeWriter:
         raw_seq: int | None = None,
         stale: Sequence[int] | np.ndarray | None = None,
         channels: Sequence[str] | None = None,
+        *,
+        transforms: bool = True,
     ) -> None:
-        """One tick's joints; ``raw_seq``/``stale``/``channels``: its frame (see :mod:`format`)."""
+        """One tick's joints; ``raw_seq``/``stale``/``channels``: its frame (see :mod:`format`).
+
+        ``transforms=False``: no ``/puppet/tf`` message for it (the caller copies one).
+        """
         message: dict[str, Any] = {"t": t, "tick": tick, "q": fmt.numbers(q)}
         if raw_seq is not None:
             message["raw_seq"] = raw_seq
@@ -177,7 +182,7 @@ class TakeWriter:
         if channels is not None:
             message["channels"] = list(channels)
         self._write(fmt.SOLVED, t, message)
-        if self._pose is not None and self._fk is not None:  # Foxglove's 3D panel plays these
+        if transforms and self._pose is not None and self._fk is not None:  # Foxglove plays these
             np.copyto(self._pose.q, q)
             self._fk.compute(self._pose)
             sk = self._skeleton
