@@ -22,6 +22,11 @@ Keys (``puppet bench take --json``):
   — the same at 0.1° on a take recorded at a 120 Hz loop from the built-in
   demo's mock devices (``puppet run --headless --rate 120 --record``: real
   device timing and sensor noise, not an upsampled clip). Target ≥ 15:1.
+* ``take_merge_s`` — ``puppet take merge`` of a fixed synthetic show
+  (benchmarks/show_takes.py: the stage and two stations, 15 s, pad 120 Hz and
+  waldo 250 Hz, 100 Hz ticks), the three takes in, one out, finished on disk;
+  ``take_merge_messages_per_s`` is the input messages over that time;
+  ``take_resolve_merged_s`` re-solves the merged take (``puppet take resolve``).
 * ``fill_gap_max_err_deg`` — gaps of 1–5 frames (at most 1/6 s) cut at random
   (seeded) from every joint of the 30 Hz mocapbank clip, filled by ``take
   fill``'s splines: the worst joint rotation angle from the recorded one.
@@ -199,8 +204,36 @@ def bench_fill() -> dict[str, float | int]:
     return {"fill_gap_max_err_deg": worst, "fill_gap_frames_cut": cut}
 
 
+def bench_merge(seconds: float = 15.0) -> dict[str, float | int]:
+    """``puppet take merge`` (and the re-solve after it) of a synthetic three-machine show."""
+    from puppet.benchmarks.show_takes import show_takes
+    from puppet.take.merge import merge_and_resolve
+    from puppet.take.resolve import resolve_take
+    from puppet.take.verify import scan_take
+
+    with tempfile.TemporaryDirectory() as tmp:
+        inputs = show_takes(Path(tmp), seconds)
+        messages = sum(len(scan_take(p).messages) for p in inputs)
+        merged = Path(tmp) / "merged.mcap"
+        t0 = time.perf_counter()
+        merge_and_resolve([str(p) for p in inputs], merged)
+        merge_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        resolve_take(merged, Path(tmp) / "resolved.mcap")
+        resolve_s = time.perf_counter() - t0
+        written = len(scan_take(merged).messages)
+    return {
+        "take_merge_s": merge_s,
+        "take_merge_messages_per_s": messages / merge_s,
+        "take_merge_input_messages": messages,
+        "take_merge_output_messages": written,
+        "take_resolve_merged_s": resolve_s,
+    }
+
+
 def run(quick: bool = False) -> dict[str, float | int]:
     result = bench_record(1.5 if quick else 5.0)
+    result.update(bench_merge())
     result.update(bench_reduce(quick))
     result.update(bench_reduce_120hz(quick))
     result.update(bench_fill())

@@ -431,9 +431,10 @@ def merge_takes(
 
 def _same_frames(stage: dict[str, Any], merged: dict[str, Any]) -> bool:
     """Whether the stage's ``/tf`` is what the merged take's writer would write for the
-    same joints: the same rig, log time offset and software (FK and frame layout)."""
+    same joints: the same rig and log time offset, recorded by this software (its FK
+    and frame layout)."""
     return (
-        stage.get("software") == merged.get("software")
+        stage.get("software") == fmt.software_version()
         and stage.get(fmt.LOG_TIME_OFFSET) == merged.get(fmt.LOG_TIME_OFFSET)
         and stage.get("rig") == json.loads(fmt.encode(merged["rig"]))
     )
