@@ -29,7 +29,6 @@ import datetime as _dt
 import itertools
 import json
 import math
-import sys
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -41,9 +40,8 @@ from mcap.records import Message
 
 from puppet.errors import TakeError
 from puppet.take import format as fmt
-from puppet.take.reader import Decoded, Take, damaged, decode_messages, take_from_scan
+from puppet.take.reader import Decoded, Take, decode_messages, scan_salvaging, take_from_scan
 from puppet.take.rigdata import skeleton_to_dict
-from puppet.take.verify import scan_take
 from puppet.take.writer import TakeWriter
 
 OFFSET_KINDS = ("clock", "take.sync")
@@ -140,11 +138,7 @@ class _Read:
 def _read(path: Path, salvage: bool) -> _Read:
     """The take and its intact messages, decoded once, from one scan of the file;
     its ``/tf`` messages are not decoded (merge copies or writes them anew)."""
-    scan = scan_take(path)
-    if not scan.complete:
-        if not salvage:
-            raise damaged(scan)
-        print(f"puppet take: {scan.salvage_note()}", file=sys.stderr)
+    scan = scan_salvaging(path, salvage)
     messages = list(decode_messages(scan))
     # TakeWriter.solved writes a tick's /tf right after its /solved, at the same log time.
     transforms: dict[int, Message] = {}

@@ -129,13 +129,18 @@ def read_take(path: str | Path, *, salvage: bool = False) -> Take:
 
 def read_take_salvaging(path: str | Path, salvage: bool) -> Take:
     """:func:`read_take` for commands with ``--salvage``: says on stderr what it dropped."""
+    return take_from_scan(scan_salvaging(path, salvage))
+
+
+def scan_salvaging(path: str | Path, salvage: bool) -> Scan:
+    """The scan :func:`read_take_salvaging` reads (a command that also copies messages
+    takes them from it rather than scanning the file again)."""
     scan = scan_take(path)
-    if scan.complete:
-        return take_from_scan(scan)
-    if not salvage:
-        raise damaged(scan)
-    print(f"puppet take: {scan.salvage_note()}", file=sys.stderr)
-    return take_from_scan(scan)
+    if not scan.complete:
+        if not salvage:
+            raise damaged(scan)
+        print(f"puppet take: {scan.salvage_note()}", file=sys.stderr)
+    return scan
 
 
 def damaged(scan: Scan) -> DamagedTake:

@@ -24,7 +24,7 @@ from puppet.channels import ChannelTable
 from puppet.errors import TakeError
 from puppet.progress import progress
 from puppet.take import format as fmt
-from puppet.take.reader import iter_messages, read_take_salvaging
+from puppet.take.reader import scan_salvaging, take_from_scan
 from puppet.take.rigdata import skeleton_to_dict
 from puppet.take.writer import TakeWriter
 from puppet.types import Sample
@@ -81,7 +81,8 @@ def resolve_take(
 ) -> str:
     from puppet.pipeline import Pipeline
 
-    take = read_take_salvaging(take_path, salvage)
+    scan = scan_salvaging(take_path, salvage)  # read once: the take and the messages to copy
+    take = take_from_scan(scan)
     if len(take.raw.value) == 0:
         raise TakeError(f"{take_path}: no raw samples to re-solve")
     config = load_config(take.header, config_path)
@@ -152,8 +153,7 @@ def resolve_take(
             step(schedule[ticks])
 
     try:
-        messages = list(iter_messages(take.path))
-        for topic, msg in progress(messages, "re-solving", unit="msg"):
+        for topic, msg in progress(scan.messages, "re-solving", unit="msg"):
             if topic == fmt.RAW:
                 data = json.loads(msg.data)
                 recv = data["receive_times"]
