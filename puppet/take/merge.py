@@ -40,8 +40,16 @@ from mcap.records import Message
 
 from puppet.errors import TakeError
 from puppet.take import format as fmt
-from puppet.take.reader import Decoded, Take, decode_messages, scan_salvaging, take_from_scan
+from puppet.take.reader import (
+    READ_TOPICS,
+    Decoded,
+    Take,
+    decode_messages,
+    scan_salvaging,
+    take_from_scan,
+)
 from puppet.take.rigdata import skeleton_to_dict
+from puppet.take.verify import Scan
 from puppet.take.writer import TakeWriter
 
 OFFSET_KINDS = ("clock", "take.sync")
@@ -73,7 +81,8 @@ class Input:
     path: Path
     take: Take
     station: str | None  # None: the stage's own take
-    messages: list[Decoded] = field(default_factory=list)  # decoded once, with the take
+    messages: list[Decoded] = field(default_factory=list)
+    """The messages merge uses, decoded once with the take (a station's: no poses)."""
     transforms: dict[int, Message] = field(default_factory=dict)
     """The k-th ``/puppet/solved`` message's ``/puppet/tf`` (written with it), not decoded."""
     prefix: str = ""
@@ -128,6 +137,10 @@ def station_devices(table: dict[str, Any]) -> dict[str, str]:
     return found
 
 
+STATION_TOPICS = frozenset((fmt.HEADER, fmt.RAW, fmt.EVENTS))
+"""What merge takes from a station's take (not its own poses)."""
+
+
 @dataclass
 class _Read:
     take: Take
@@ -135,11 +148,10 @@ class _Read:
     transforms: dict[int, Message]
 
 
-def _read(path: Path, salvage: bool) -> _Read:
-    """The take and its intact messages, decoded once, from one scan of the file;
-    its ``/tf`` messages are not decoded (merge copies or writes them anew)."""
-    scan = scan_salvaging(path, salvage)
-    messages = list(decode_messages(scan))
+def _read(scan: Scan, topics: frozenset[str]) -> _Read:
+    """The take and its intact messages on ``topics``, decoded once; ``/tf`` messages
+    are not decoded (merge copies or writes them anew)."""
+    messages = list(decode_messages(scan, topics))
     # TakeWriter.solved writes a tick's /tf right after its /solved, at the same log time.
     transforms: dict[int, Message] = {}
     solved, last = -1, None  # last: the message before, when it is a /solved one
@@ -155,21 +167,25 @@ Classified = tuple[Path, _Read, "str | None"]
 
 
 def _classify(spec: str, salvage: bool) -> Classified:
+    """The take, read as its role needs: a station's without its own poses."""
     name, sep, rest = spec.partition("=")
     explicit = bool(sep) and "/" not in name and not name.endswith(".mcap")
     path = Path(rest if explicit else spec)
     if not path.exists():
         raise TakeError(f"no such take {path}")
-    read = _read(path, salvage)
+    scan = scan_salvaging(path, salvage)
+    first = next(decode_messages(scan, frozenset((fmt.HEADER,))), None)
+    if first is None:  # not a take: the reader says so
+        take_from_scan(scan)
     if explicit:
-        return path, read, name
-    table = recorded_config(read.take.header)
+        return path, _read(scan, STATION_TOPICS), name
+    table = recorded_config(first[2] if first is not None else {})
     if station_devices(table):
-        return path, read, None
+        return path, _read(scan, READ_TOPICS), None
     network = table.get("network", {})
     station = network.get("station") if isinstance(network, dict) else None
     if isinstance(station, str) and station:
-        return path, read, station
+        return path, _read(scan, STATION_TOPICS), station
     raise TakeError(
         f"{path}: cannot tell which station recorded it (its config has no "
         "[network] station and no station devices): name it as STATION=PATH"
