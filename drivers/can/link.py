@@ -22,6 +22,7 @@ from typing import Any
 
 # Bounded drain per read: keeps one read() short even after a long stall.
 MAX_BATCH = 8192
+MIN_DRAIN_S = 0.005  # a read(0) still drains what is buffered, for this long at most
 NOTIFIER_TIMEOUT_S = 0.05
 
 
@@ -97,18 +98,26 @@ class BusLink:
         if self.failed.is_set():
             return []
         recv = self.bus.recv
+        timeout = max(timeout, 0.0)
+        # A deadline as well as a count: over a serial adapter (slcan) a host that
+        # fell behind always finds another complete line, so a count alone can hold
+        # one read for seconds while nothing reaches the pump. What is left stays
+        # buffered for the next read.
+        deadline = time.monotonic() + max(timeout, MIN_DRAIN_S)
+        out: list[Any] = []
         try:
-            first = recv(max(timeout, 0.0))
+            first = recv(timeout)
             if first is None:
                 return []
-            out = [first]
-            while len(out) < MAX_BATCH and (msg := recv(0)) is not None:
+            out.append(first)
+            while len(out) < MAX_BATCH and time.monotonic() < deadline:
+                if (msg := recv(0)) is None:
+                    break
                 out.append(msg)
         except Exception as exc:  # as the Notifier's on_error: the driver re-creates the link
             self.failure = exc
             self.failed.set()
-            return []
-        return out
+        return out  # frames read before a failure are good frames: keep them
 
     def send(self, msg: Any) -> None:
         self.bus.send(msg, timeout=0.1)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import threading
 from typing import Any, Protocol
 
 from puppet.mocks.serial_board.ptyport import PtyPort
@@ -65,41 +67,67 @@ class BusTransport:
 
 class SlcanTransport:
     """An slcan (Lawicel) adapter on a pty: answers the host's commands, sends
-    frames as ``tIIILDD..\\r`` lines once the host opened the channel."""
+    frames as ``tIIILDD..\\r`` lines once the host opened the channel.
+
+    Like a real adapter when the host reads too slowly, it drops whole frames
+    (counted per frame id in ``dropped``, the counters show the gap) and never
+    half a line: what the pty did not take of a line goes out before the next
+    one. The node thread and the fault injection (``unplug``/``plug``) share its
+    state under one lock."""
 
     interface = "slcan"
 
     def __init__(self, name: str) -> None:
         self.port = PtyPort(name)
         self.is_open = False
+        self._lock = threading.Lock()
         self._inbox = bytearray()
+        self._pending = b""  # the rest of a line the pty took only part of
         self._from_host: list[Frame] = []
         self.commands: list[str] = []
+        self.dropped: collections.Counter[int] = collections.Counter()  # frame id -> frames
         self.babbling = False  # line noise instead of frames (a wrong baud rate, a bad cable)
 
     def start(self) -> str:
         return self.port.plug()
 
     def send(self, frame: Frame) -> None:
-        if not self.is_open:
-            return  # a real adapter forwards nothing before "O"
-        if self.babbling:
-            self.port.write(b"tZ\xff\x00Q8\r")  # "t" and then no hex: unparseable
-            return
-        frame_id, extended, data = frame
-        head = f"T{frame_id:08X}" if extended else f"t{frame_id:03X}"
-        self.port.write(f"{head}{len(data)}{data.hex().upper()}\r".encode())
+        with self._lock:
+            if not self.is_open:
+                return  # a real adapter forwards nothing before "O"
+            frame_id, extended, data = frame
+            if self.babbling:
+                line = b"tZ\xff\x00Q8\r"  # "t" and then no hex: unparseable
+            else:
+                head = f"T{frame_id:08X}" if extended else f"t{frame_id:03X}"
+                line = f"{head}{len(data)}{data.hex().upper()}\r".encode()
+            if not self._write(line):
+                self.dropped[frame_id] += 1
+
+    def _write(self, line: bytes) -> bool:
+        """The line whole, or False (nothing of it sent) while the pty is full."""
+        try:
+            if self._pending:
+                self._pending = self._pending[self.port.write_some(self._pending) :]
+                if self._pending:
+                    return False
+            self._pending = line[self.port.write_some(line) :]
+        except OSError:  # unplugged
+            self._pending = b""
+            return False
+        return True
 
     def send_raw(self, msg: Any) -> bool:
         return False  # slcan has no error frames
 
     def received(self) -> list[Frame]:
-        self._inbox += self.port.read(0)
-        while (end := self._inbox.find(b"\r")) >= 0:
-            line = self._inbox[:end].decode("ascii", "replace")
-            del self._inbox[: end + 1]
-            self._command(line)
-        out, self._from_host = self._from_host, []
+        with self._lock:
+            self._inbox += self.port.read(0)
+            while (end := self._inbox.find(b"\r")) >= 0:
+                line = self._inbox[:end].decode("ascii", "replace")
+                del self._inbox[: end + 1]
+                self._command(line)
+            out, self._from_host = self._from_host, []
         return out
 
     def _command(self, line: str) -> None:
@@ -112,6 +140,7 @@ class SlcanTransport:
             self.is_open = True
         elif kind == "C":
             self.is_open = False
+            self._pending = b""  # the host closed the port: a new session starts on a line
         elif kind == "V":
             reply = "V1013\r"
         elif kind == "N":
@@ -130,15 +159,21 @@ class SlcanTransport:
             else:
                 self._from_host.append((frame_id, ext, data))
                 reply = "Z\r" if ext else "z\r"
-        self.port.write(reply.encode())
+        self._write(reply.encode())
 
     def unplug(self) -> None:
-        self.is_open = False
-        self.port.unplug()
+        with self._lock:
+            self.is_open = False
+            self._pending = b""
+            self.port.unplug()
 
     def plug(self) -> None:
-        self._inbox.clear()
-        self.port.plug()
+        # A re-enumerated adapter starts closed, with nothing of the old session.
+        with self._lock:
+            self.is_open = False
+            self._inbox.clear()
+            self._pending = b""
+            self.port.plug()
 
     def stop(self) -> None:
         self.port.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -10,14 +11,24 @@ import pytest
 from can_helpers import imu_table, make_driver, wait_for
 
 from puppet.mocks.can.server import CanMockOptions, CanNodeMock
+from puppet.mocks.can.transports import SlcanTransport
+
+DEADLINE_S = 8.0  # what a loaded two-core machine may take; a quiet one takes milliseconds
 
 
-def collect(driver: Any, seconds: float) -> dict[str, float]:
+def collect(
+    driver: Any, done: Callable[[dict[str, float]], bool], timeout: float = DEADLINE_S
+) -> dict[str, float]:
+    """Latest value per channel, read until ``done(got)`` or the deadline."""
     got: dict[str, float] = {}
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    end = time.monotonic() + timeout
+    while not done(got) and time.monotonic() < end:
         got.update({s.channel: s.value for s in driver.read(0.05)})
     return got
+
+
+def has(*channels: str) -> Callable[[dict[str, float]], bool]:
+    return lambda got: all(c in got for c in channels)
 
 
 def test_slcan_adapter_speaks_lawicel(can_mock: Any) -> None:
@@ -25,13 +36,16 @@ def test_slcan_adapter_speaks_lawicel(can_mock: Any) -> None:
     driver = make_driver(imu_table(mock, bitrate=1_000_000))
     driver.open()
     try:
-        got = collect(driver, 0.5)
+        got = collect(driver, has("imu/imu_orientation/roll", "imu/encoders_a/enc0"))
     finally:
         driver.close()
     assert abs(got["imu/imu_orientation/roll"]) <= 20.0 + 0.01
     assert "imu/encoders_a/enc0" in got
-    assert driver.drops == 0
-    commands = mock.transport.commands  # type: ignore[union-attr]
+    adapter = mock.transport
+    assert isinstance(adapter, SlcanTransport)
+    # No gap invented: only frames the adapter dropped (a host too slow to read) are missing.
+    assert all(spec.drops <= adapter.dropped[spec.frame_id] for spec in driver.specs())
+    commands = adapter.commands
     assert "S8" in commands and "O" in commands  # 1 Mbit/s, channel opened
     assert wait_for(lambda: commands[-1] == "C")  # and closed on shutdown
 
@@ -47,7 +61,7 @@ def test_separate_process_over_slcan() -> None:
         driver = make_driver(imu_table(mock))
         driver.open()
         try:
-            got = collect(driver, 1.0)
+            got = collect(driver, has("imu/imu_orientation/pitch", "imu/encoders_a/enc2"))
         finally:
             driver.close()
     finally:
@@ -108,7 +122,8 @@ def test_both_readers_deliver_every_frame_in_order(can_mock: Any, reader: str) -
     driver = make_driver(imu_table(mock, reader=reader))
     driver.open()
     try:
-        got = collect(driver, 0.5)
+        enough = has("imu/imu_orientation/pitch", "imu/encoders_a/enc2")
+        got = collect(driver, lambda got: enough(got) and driver.frames > 100)
         frames, drops = driver.frames, driver.drops
         assert (driver._link._notifier is None) == (reader == "direct")  # type: ignore[union-attr]
     finally:
