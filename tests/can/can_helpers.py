@@ -1,4 +1,4 @@
-"""Helpers for the CAN tests: drivers built from TOML-like tables, waiting."""
+"""Helpers for the CAN tests: drivers built from TOML-like tables, waiting, reading."""
 
 from __future__ import annotations
 
@@ -28,6 +28,24 @@ def wait_for(pred: Callable[[], bool], timeout: float = 5.0, step: float = 0.02)
             return True
         time.sleep(step)
     return pred()
+
+
+DEADLINE_S = 8.0  # what a loaded two-core machine may take; a quiet one takes milliseconds
+
+
+def collect(
+    driver: CanDriver, done: Callable[[dict[str, float]], bool], timeout: float = DEADLINE_S
+) -> dict[str, float]:
+    """Latest value per channel, read until ``done(got)`` or the deadline."""
+    got: dict[str, float] = {}
+    end = time.monotonic() + timeout
+    while not done(got) and time.monotonic() < end:
+        got.update({s.channel: s.value for s in driver.read(0.05)})
+    return got
+
+
+def has(*channels: str) -> Callable[[dict[str, float]], bool]:
+    return lambda got: all(c in got for c in channels)
 
 
 def health_of(pump: Any) -> Health:

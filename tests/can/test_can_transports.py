@@ -2,33 +2,14 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
-from can_helpers import imu_table, make_driver, wait_for
+from can_helpers import collect, has, imu_table, make_driver, wait_for
 
 from puppet.mocks.can.server import CanMockOptions, CanNodeMock
 from puppet.mocks.can.transports import SlcanTransport
-
-DEADLINE_S = 8.0  # what a loaded two-core machine may take; a quiet one takes milliseconds
-
-
-def collect(
-    driver: Any, done: Callable[[dict[str, float]], bool], timeout: float = DEADLINE_S
-) -> dict[str, float]:
-    """Latest value per channel, read until ``done(got)`` or the deadline."""
-    got: dict[str, float] = {}
-    end = time.monotonic() + timeout
-    while not done(got) and time.monotonic() < end:
-        got.update({s.channel: s.value for s in driver.read(0.05)})
-    return got
-
-
-def has(*channels: str) -> Callable[[dict[str, float]], bool]:
-    return lambda got: all(c in got for c in channels)
 
 
 def test_slcan_adapter_speaks_lawicel(can_mock: Any) -> None:
