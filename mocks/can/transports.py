@@ -105,7 +105,8 @@ class SlcanTransport:
                 self.dropped[frame_id] += 1
 
     def _write(self, line: bytes) -> bool:
-        """The line whole, or False (nothing of it sent) while the pty is full."""
+        """Send ``line``; a rest the pty did not take goes out first next time.
+        False, and nothing of ``line`` sent, while such a rest still waits."""
         try:
             if self._pending:
                 self._pending = self._pending[self.port.write_some(self._pending) :]
@@ -140,7 +141,7 @@ class SlcanTransport:
             self.is_open = True
         elif kind == "C":
             self.is_open = False
-            self._pending = b""  # the host closed the port: a new session starts on a line
+            self._pending = b""  # the host's next session must begin on a line
         elif kind == "V":
             reply = "V1013\r"
         elif kind == "N":

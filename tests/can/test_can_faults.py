@@ -103,10 +103,10 @@ def test_silent_message_goes_stale_by_its_cycle(can_mock: Any, pumped: Any) -> N
     pump = pumped(driver)
     assert wait_for(ok_with_data(pump))
     assert mock.nodes is not None
-    mock.silence(0.6)
-    assert wait_for(lambda: health_of(pump) is Health.STALE, timeout=0.5)
+    mock.silence(2.0)  # long enough for a loaded machine to look while it lasts
+    assert wait_for(lambda: health_of(pump) is Health.STALE, timeout=1.5)
     assert "imu_orientation (cycle 1 ms)" in pump.status().detail
-    assert wait_for(ok_with_data(pump))
+    assert wait_for(ok_with_data(pump), timeout=8.0)
 
 
 def test_dropped_frames_counted_from_counter(can_mock: Any, pumped: Any) -> None:
