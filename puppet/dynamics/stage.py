@@ -181,6 +181,25 @@ class DynamicsStage:
         self._out = bytearray(self._pack.size)
         self._out_q = bytearray(self._pack_q.size)
 
+    def particles(self, group: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A group's state, whichever path runs: the particles now and one sub-step
+        before, (chains, N + 1, 3) with index 0 the anchor, and this tick's animated bone
+        vectors, (chains, N, 3); zero past a shorter chain's tip."""
+        g = self.groups[group]
+        if not self.plain:
+            x, x_prev = g.sim.x.copy(), g.sim.x_prev.copy()
+            for c, m in enumerate(g.sim.n_bones):  # the padding repeats the tip
+                x[c, m + 1 :] = x_prev[c, m + 1 :] = 0.0
+            return x, x_prev, g.bones.copy()
+        chains = self.kernels[group].chains
+        x, x_prev, bones = np.zeros_like(g.sim.x), np.zeros_like(g.sim.x), np.zeros_like(g.bones)
+        for c, chain in enumerate(chains):
+            for n, p in enumerate(chain.particles):
+                x[c, n], x_prev[c, n] = (p.x, p.y, p.z), (p.px, p.py, p.pz)
+            for n, b in enumerate(chain.bones):
+                bones[c, n] = (b.b1x, b.b1y, b.b1z)
+        return x, x_prev, bones
+
     def restore(self, q: np.ndarray) -> None:
         """Put the animated values back into the chain dofs that nothing wrote this tick.
 

@@ -111,3 +111,6 @@ def test_plain_path_moves_the_rig_as_the_numpy_path(seed: int, loop_hz: float) -
         np.testing.assert_allclose(poses[1].q, poses[0].q, rtol=0, atol=1e-6)
         assert np.all(poses[1].q >= sk.lower) and np.all(poses[1].q <= sk.upper)
     assert stages[1].kernels[0].steps == stages[0].groups[0].sim.steps
+    for g in range(len(stages[0].groups)):  # the state each path reports
+        for ours, numpy_path in zip(stages[1].particles(g), stages[0].particles(g), strict=True):
+            np.testing.assert_allclose(ours, numpy_path, rtol=0, atol=1e-7)

@@ -43,10 +43,9 @@ def swing(amplitude: float, hz: float, until: float = math.inf):  # type: ignore
 
 def energy(dyn: DynamicsStage, stiffness: float, mass: float) -> float:
     """Kinetic plus spring energy of the chain about its animated pose (no gravity)."""
-    g = dyn.groups[0]
-    sim = g.sim
-    v = (sim.x[:, 1:] - sim.x_prev[:, 1:]) / sim.h
-    stretch = sim.x[:, :-1] + g.bones - sim.x[:, 1:]
+    x, x_prev, bones = dyn.particles()
+    v = (x[:, 1:] - x_prev[:, 1:]) / dyn.groups[0].sim.h
+    stretch = x[:, :-1] + bones - x[:, 1:]
     return float(0.5 * mass * (v**2).sum() + 0.5 * stiffness * (stretch**2).sum())
 
 
@@ -145,9 +144,9 @@ def test_a_resting_chain_never_sinks_into_a_sphere(
     for t in ticks(4.0, 250.0):
         run.tick(t, still)
         if t > 0.5:
-            sim = dyn.groups[0].sim
+            x = dyn.particles()[0]
             centre = np.array(centre_local) + np.array([0.0, 1.0, 0.0])
-            d = np.linalg.norm(sim.x[0, 1:] - centre, axis=1) - (r + hit)
+            d = np.linalg.norm(x[0, 1:] - centre, axis=1) - (r + hit)
             worst = min(worst, float(d.min()))
     assert worst > -1e-3  # the particles, every tick
     assert _lowest_gap(SK, run, centre, r + hit) > -2e-3  # and the joints FK puts there
@@ -174,7 +173,7 @@ def test_capsules_and_the_ground_hold_a_falling_chain(follow_parent: bool) -> No
     a, b = np.array([-0.2, 0.9, -0.15]), np.array([0.2, 0.9, -0.15])
     for t in ticks(5.0, 250.0):
         run.tick(t, still)
-        x = dyn.groups[0].sim.x[0, 1:]
+        x = dyn.particles()[0][0, 1:]
         assert x[:, 1].min() > 0.8 + 0.01 - 1e-6
         s = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
         gap = np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1) - 0.04
@@ -235,11 +234,11 @@ def test_a_whip_crack_does_not_explode(
     reach = 4 * BONE
     for t in ticks(1.0, 250.0):
         q = run.tick(t, drive)
-        x = dyn.groups[0].sim.x[0]
+        x, x_prev, _ = (a[0] for a in dyn.particles())
         assert np.isfinite(q).all() and np.isfinite(x).all()
         assert (np.linalg.norm(x - x[0], axis=1) <= reach + 1e-9).all()
         assert np.isfinite(run.pose.world).all()
-        speed = np.linalg.norm(x - dyn.groups[0].sim.x_prev[0], axis=1) / dyn.groups[0].sim.h
+        speed = np.linalg.norm(x - x_prev, axis=1) / dyn.groups[0].sim.h
         assert speed.max() < 2 * reach * 1000.0
 
 
