@@ -93,9 +93,6 @@ class DevicePump:
 
     # -- reader thread --------------------------------------------------------
 
-    def _set(self, health: Health, detail: str) -> None:
-        self._state.set(health, detail)
-
     def _run(self) -> None:
         name_this_thread()
         backoff = self.backoff_initial_s
@@ -108,7 +105,7 @@ class DevicePump:
                 got_data = self._session()
             except Exception as exc:  # a callback or driver bug: a fault, never a dead thread
                 self.errors += 1
-                self._set(Health.FAULT, _reason(exc))
+                self._state.set(Health.FAULT, _reason(exc))
                 log.debug("device %s: session failed", self.name, exc_info=True)
                 got_data = False
             self._safe_close()
@@ -118,7 +115,7 @@ class DevicePump:
                 break
             backoff = min(backoff * 2, self.backoff_max_s)
         self._safe_close()
-        self._set(Health.OFFLINE, "stopped")
+        self._state.set(Health.OFFLINE, "stopped")
 
     def _session(self) -> bool:
         """Open the device and read it until it fails; whether any data came."""
@@ -126,9 +123,9 @@ class DevicePump:
             self.driver.open()
         except Exception as exc:  # any failure to open: offline (fault if it says so), retry
             self.errors += 1
-            self._set(_health_of(exc), f"open failed: {_reason(exc)}")
+            self._state.set(_health_of(exc), f"open failed: {_reason(exc)}")
             return False
-        self._set(Health.STALE, "open, waiting for data")
+        self._state.set(Health.STALE, "open, waiting for data")
         self._publish_channels()
         return self._read_until_failure()
 
@@ -140,7 +137,7 @@ class DevicePump:
                 samples = driver.read(self.read_timeout_s)
             except Exception as exc:  # gone (DriverError, OSError), a fault, a driver bug
                 self.errors += 1
-                self._set(_health_of(exc), f"{type(exc).__name__}: {exc}")
+                self._state.set(_health_of(exc), f"{type(exc).__name__}: {exc}")
                 return got_data
             now = self.clock.now()
             if samples:
@@ -151,11 +148,11 @@ class DevicePump:
                     self.on_samples(self.name, samples)
             reported = driver.health()
             if reported is not None:
-                self._set(*reported)
+                self._state.set(*reported)
             elif samples:
-                self._set(Health.OK, "")
+                self._state.set(Health.OK, "")
             elif self._state.health is Health.OK and now - self._last_sample > self.stale_after_s:
-                self._set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
+                self._state.set(Health.STALE, f"no data for {now - self._last_sample:.2f} s")
             if len(driver.channels()) != self._known_channels:
                 self._publish_channels()
         return got_data

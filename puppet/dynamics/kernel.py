@@ -30,7 +30,8 @@ _TAU: Final = 2.0 * math.pi
 # called through these names, not looked up on ``math`` each time (no native atan2, asin)
 _ATAN2: Final = math.atan2
 _ASIN: Final = math.asin
-_ORDER: dict[str, tuple[int, int, int]] = {
+# an Euler order's axes, left to right (the numpy stage reads this table too)
+EULER_AXES: dict[str, tuple[int, int, int]] = {
     o: ("xyz".index(o[0]), "xyz".index(o[1]), "xyz".index(o[2]))
     for o in ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
 }
@@ -133,7 +134,7 @@ class Bone:
         self.hinge = spec.kind is JointKind.HINGE
         axis = skeleton.dof_axis[dofs.start].tolist()
         self.hx, self.hy, self.hz = float(axis[0]), float(axis[1]), float(axis[2])
-        i, j, k = _ORDER[spec.order] if not self.hinge else (0, 1, 2)
+        i, j, k = EULER_AXES[spec.order] if not self.hinge else (0, 1, 2)
         self.i, self.j, self.k = i, j, k
         self.sign = 1.0 if (j - i) % 3 == 1 else -1.0
         self.turn = Mat3()  # from the animated bone to the simulated one

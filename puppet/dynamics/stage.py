@@ -27,13 +27,11 @@ import numpy as np
 from puppet import compiled
 from puppet.dynamics import kernel
 from puppet.dynamics.config import ChainSpec, ColliderSpec, DynamicsSection
-from puppet.dynamics.kernel import ChainKernel
+from puppet.dynamics.kernel import EULER_AXES, ChainKernel
 from puppet.dynamics.sim import ChainParams, SpringChains, any_of, clip
 from puppet.rig import ForwardKinematics, Pose, Skeleton
 from puppet.rig.skeleton import JointKind
 from puppet.rig.subtree import Frame, Frames, SubtreeFK
-
-_ORDER = {o: tuple("xyz".index(a) for a in o) for o in ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")}
 
 
 class _Group:
@@ -224,7 +222,9 @@ class DynamicsStage:
         world = pose.world.reshape(-1)
         self._inputs.read(world.take(self._in_rows).tolist())
         q: list[float] = pose.q.tolist()
-        self.subtree.compute(q)  # the animated pose
+        # the animated pose of the subtrees again, in plain floats: cheaper than carrying
+        # all their world matrices over from numpy (only those above them come over)
+        self.subtree.compute(q)
         for k in self.kernels:
             k.step(now, q)
         self.subtree.compute(q)  # the simulated one
@@ -292,13 +292,13 @@ def _shortest_arc(u: np.ndarray, w: np.ndarray) -> np.ndarray:
 def _euler_gather(order: str) -> tuple[np.ndarray, np.ndarray]:
     """Where ``_euler`` reads a row-major rotation, and the signs: rows 0–2 the
     numerators (a, sin b, c), rows 3 and 5 the denominators of a and c."""
-    i, j, k = _ORDER[order]
+    i, j, k = EULER_AXES[order]
     s = 1.0 if (j - i) % 3 == 1 else -1.0
     at = np.array([3 * j + k, 3 * i + k, 3 * i + j, 3 * k + k, 0, 3 * i + i])
     return at, np.array([-s, s, -s, 1.0, 1.0, 1.0])[:, None]
 
 
-_EULER = {o: _euler_gather(o) for o in _ORDER}
+_EULER = {o: _euler_gather(o) for o in EULER_AXES}
 
 
 def _euler(r: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:

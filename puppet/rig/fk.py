@@ -42,7 +42,7 @@ def jump_tables(parents: np.ndarray) -> list[np.ndarray]:
     return tables
 
 
-def _principal(axis: np.ndarray) -> tuple[int, float] | None:
+def principal_axis(axis: np.ndarray) -> tuple[int, float] | None:
     """(axis index, sign) when ``axis`` is ±x, ±y or ±z, else None."""
     nonzero = np.flatnonzero(axis)
     if len(nonzero) == 1 and abs(axis[nonzero[0]]) == 1.0:
@@ -83,7 +83,7 @@ class ForwardKinematics:
         general: list[int] = []
         entries: list[list[int]] = []
         for r, d in enumerate(rot):
-            pa = _principal(skeleton.dof_axis[d])
+            pa = principal_axis(skeleton.dof_axis[d])
             if pa is None:
                 base = 2 + 3 * n_rot + 9 * len(general)
                 general.append(r)

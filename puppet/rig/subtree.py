@@ -16,6 +16,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
+from puppet.rig.fk import principal_axis
 from puppet.rig.skeleton import DofKind, Skeleton
 
 
@@ -56,17 +59,14 @@ class Frames:
 class _Dof:
     """One dof of a joint: a rotation about ``axis`` or a translation along it."""
 
-    def __init__(self, index: int, rotation: bool, axis: Sequence[float]) -> None:
+    def __init__(self, index: int, rotation: bool, axis: np.ndarray) -> None:
         self.index = index
         self.rotation = rotation
         self.ax, self.ay, self.az = float(axis[0]), float(axis[1]), float(axis[2])
         # ±x, ±y, ±z: the matrix is read off cos and ±sin, as ForwardKinematics does
-        self.principal = -1
-        self.sign = 1.0
-        nonzero = [k for k in range(3) if axis[k] != 0.0]
-        if len(nonzero) == 1 and abs(axis[nonzero[0]]) == 1.0:
-            self.principal = nonzero[0]
-            self.sign = float(axis[nonzero[0]])
+        pa = principal_axis(axis)
+        self.principal = -1 if pa is None else pa[0]
+        self.sign = 1.0 if pa is None else pa[1]
 
 
 class _Joint:
@@ -98,9 +98,7 @@ class SubtreeFK:
             p = int(skeleton.parents[j])
             parent = self.frame(p) if p in self._slot else above_root if p < 0 else inputs.frame(p)
             dofs = [
-                _Dof(
-                    d, int(skeleton.dof_kind[d]) == DofKind.ROTATION, skeleton.dof_axis[d].tolist()
-                )
+                _Dof(d, int(skeleton.dof_kind[d]) == DofKind.ROTATION, skeleton.dof_axis[d])
                 for d in range(skeleton.dof_slices[j].start, skeleton.dof_slices[j].stop)
             ]
             self._slot[j] = len(self._joints)
